@@ -1,0 +1,110 @@
+"""The mechanism model shared by every parallel manipulator in scpm.
+
+The class of the paper (section 2): an n-DOF output x, n serial sub-chains, one active
+joint per sub-chain, and the closure written as f(x, theta_a) = 0 (eq. (1)) with
+D_theta f diagonal (Proposition 1 with one active joint per sub-chain). A mechanism
+is an immutable pytree: its geometry and inertia are array leaves, its sizes static.
+State travels separately as plain arrays.
+
+Every method below must be JAX-traceable (no Python control flow on array values):
+the SC core differentiates ``constraint`` automatically and calls the kinematics
+inside compiled loops.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import jax.numpy as jnp
+from jax import Array
+
+
+class Mechanism(abc.ABC):
+    """Protocol of a parallel manipulator with one active joint per sub-chain.
+
+    Subclasses are frozen pytree dataclasses (see :func:`scpm._pytree.pytree_dataclass`).
+
+    Attributes
+    ----------
+    n : int
+        Degrees of freedom of the output link = number of sub-chains = number of
+        active joints.
+    n_p : int
+        Total number of passive joint coordinates over all sub-chains.
+    kind : str
+        Name used in scenario files (``[mechanism] kind = ...``).
+    """
+
+    n: ClassVar[int]
+    n_p: ClassVar[int]
+    kind: ClassVar[str]
+
+    @abc.abstractmethod
+    def constraint(self, x: Array, theta_a: Array) -> Array:
+        """Closure function f(x, theta_a), eq. (1).
+
+        Parameters
+        ----------
+        x : Array, shape (n,)
+            Output-link coordinates.
+        theta_a : Array, shape (n,)
+            Active joint angles [rad].
+
+        Returns
+        -------
+        Array, shape (n,)
+            Row i depends on theta_a[i] only, so that D_theta f is diagonal.
+        """
+
+    @abc.abstractmethod
+    def inverse_kinematics(self, x: Array, working_mode: Array) -> Array:
+        """Closed-form inverse kinematics, one sub-chain at a time (eq. (3)).
+
+        Parameters
+        ----------
+        x : Array, shape (n,)
+        working_mode : Array, shape (n,)
+            Branch of each sub-chain's solution, +1 or -1.
+
+        Returns
+        -------
+        Array, shape (n,)
+            Active joint angles [rad]. Where x is out of a sub-chain's reach the
+            result is meaningless; check :meth:`reach_margin` first.
+        """
+
+    @abc.abstractmethod
+    def reach_margin(self, x: Array) -> Array:
+        """Per sub-chain, >= 0 where x can be reached and < 0 where it cannot; shape (n,)."""
+
+    @abc.abstractmethod
+    def working_mode(self, x: Array, theta_a: Array) -> Array:
+        """Branch (+1 or -1) of each sub-chain's inverse kinematics at (x, theta_a); shape (n,)."""
+
+    @abc.abstractmethod
+    def passive_joints(self, x: Array, theta_a: Array) -> Array:
+        """Passive joint coordinates theta_p from the geometry; shape (n_p,), rad."""
+
+    @abc.abstractmethod
+    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
+        """Points to draw the mechanism: a list of polylines, each shape (k, dim) in m."""
+
+    @abc.abstractmethod
+    def validate(self) -> None:
+        """Raise ``ValueError("field: reason")`` for non-physical parameters."""
+
+    @property
+    def n_active(self) -> int:
+        return self.n
+
+
+def check_positive_lengths(name: str, values: Array, count: int) -> None:
+    """Shared parameter check: ``count`` finite, strictly positive lengths."""
+    arr = jnp.asarray(values)
+    if arr.shape != (count,):
+        raise ValueError(f"{name}: expected {count} values, got shape {tuple(arr.shape)}")
+    if not bool(jnp.all(jnp.isfinite(arr))):
+        raise ValueError(f"{name}: lengths must be finite numbers, got {arr.tolist()}")
+    if not bool(jnp.all(arr > 0)):
+        raise ValueError(f"{name}: lengths must be positive, got {arr.tolist()}")

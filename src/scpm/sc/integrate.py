@@ -1,0 +1,213 @@
+"""Compiled fixed-step integration of q' = b n(q) with closed-loop correction.
+
+The paper integrates with classic RK4 at 0.01 s and keeps the solution on h(q) = 0 with
+the command generator of its reference 18. Here the command generator closes the loop
+on the position error after every step: a minimum-norm Gauss-Newton projection of q
+onto h(q) = 0, which works at IK singularities too (it moves s as well as theta_a).
+
+Only q travels through the compiled ``lax.scan``; every derived quantity (x, its
+derivatives, determinants, passive joints) is evaluated afterwards, vectorised over
+the samples, so the per-step path stays as short as the C reference.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from scpm.mechanisms.base import Mechanism
+from scpm.paths import Path
+from scpm.sc.nullspace import (
+    augmented_jacobian,
+    closure,
+    dk_measure,
+    null_vector_from_jacobian,
+    output_jacobian,
+    row_scale,
+)
+from scpm.sc.timelaw import TimeLaw
+
+
+class Status(enum.IntEnum):
+    """Why an integration ended."""
+
+    COMPLETED = 0
+    STATIONARY_POINT = 1
+    NON_FINITE = 2
+
+
+STATUS_MESSAGES = {
+    Status.COMPLETED: "The end of the time window was reached.",
+    Status.STATIONARY_POINT: "The motion reached a stationary point (n(q) = 0) and stopped there.",
+    Status.NON_FINITE: "The state became non-finite; the trajectory ends at the last finite sample.",
+}
+
+
+def velocity(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> Array:
+    """The autonomous vector field q' = b(q) n(q), eq. (9); shape (n+1,)."""
+    d_q_h = augmented_jacobian(mech, path, q)
+    null = null_vector_from_jacobian(d_q_h)
+    return law.b(q, null, path.tangent(q[0])) * null
+
+
+def stationary_measure(mech: Mechanism, path: Path, q: Array) -> Array:
+    """|n(q)| / prod_i |row_i of D_q h|, dimensionless; 0 at a stationary point."""
+    d_q_h = augmented_jacobian(mech, path, q)
+    return jnp.linalg.norm(null_vector_from_jacobian(d_q_h)) / jnp.maximum(
+        row_scale(d_q_h), jnp.finfo(q.dtype).tiny
+    )
+
+
+def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 1) -> Array:
+    """Minimum-norm Gauss-Newton steps q <- q - D_q h^T (D_q h D_q h^T)^-1 h(q).
+
+    A relative damping of 1e-14 keeps the solve finite where D_q h loses rank
+    (stationary points); elsewhere it changes nothing at float64 precision.
+    """
+    for _ in range(iterations):
+        jac = augmented_jacobian(mech, path, q)
+        gram = jac @ jac.T
+        damping = 1e-14 * jnp.trace(gram) / gram.shape[0] + jnp.finfo(q.dtype).tiny
+        q = q - jac.T @ jnp.linalg.solve(gram + damping * jnp.eye(gram.shape[0]), closure(mech, path, q))
+    return q
+
+
+def rk4_step(mech: Mechanism, path: Path, law: TimeLaw, q: Array, step: Array) -> Array:
+    """One classic fourth-order Runge-Kutta step of q' = b n(q)."""
+    field = partial(velocity, mech, path, law)
+    k1 = field(q)
+    k2 = field(q + 0.5 * step * k1)
+    k3 = field(q + 0.5 * step * k2)
+    k4 = field(q + step * k3)
+    return q + (step / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+@partial(jax.jit, static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "unroll"))
+def integrate(
+    mech: Mechanism,
+    path: Path,
+    law: TimeLaw,
+    q0: Array,
+    step: Array,
+    *,
+    n_steps: int,
+    correction_iterations: int = 1,
+    stop_at_stationary: bool = True,
+    stationary_tol: Array = 1e-6,
+    unroll: int = 1,
+) -> tuple[Array, Array, Array]:
+    """Integrate n_steps RK4 steps from q0, compiled.
+
+    Returns
+    -------
+    q : Array, shape (n_steps + 1, n+1)
+        Samples, q[0] = q0. After a stop the state is held constant.
+    n_valid : Array, shape ()
+        Number of meaningful samples (int).
+    status : Array, shape ()
+        A :class:`Status` code.
+    """
+
+    def body(carry, _):
+        q, status, n_valid = carry
+        running = status == Status.COMPLETED
+        if stop_at_stationary:
+            at_stationary = stationary_measure(mech, path, q) < stationary_tol
+            status = jnp.where(running & at_stationary, Status.STATIONARY_POINT, status)
+            running = status == Status.COMPLETED
+        q_next = rk4_step(mech, path, law, q, step)
+        if correction_iterations:
+            q_next = project_to_closure(mech, path, q_next, correction_iterations)
+        finite = jnp.all(jnp.isfinite(q_next))
+        status = jnp.where(running & ~finite, Status.NON_FINITE, status)
+        running = status == Status.COMPLETED
+        q_next = jnp.where(running, q_next, q)
+        return (q_next, status, n_valid + running.astype(n_valid.dtype)), q_next
+
+    init = (q0, jnp.asarray(Status.COMPLETED, dtype=jnp.int32), jnp.asarray(1, dtype=jnp.int32))
+    (_, status, n_valid), qs = jax.lax.scan(body, init, None, length=n_steps, unroll=unroll)
+    return jnp.concatenate([q0[None], qs]), n_valid, status
+
+
+def sample(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Array]:
+    """Every derived quantity at one state q, shape (n+1,); exact derivatives by autodiff.
+
+    q' = b n(q) and q'' = D_q(b n) q' (a Jacobian-vector product), so the
+    accelerations are those of the SC flow itself, not finite differences.
+    """
+    field = partial(velocity, mech, path, law)
+    d_q_h = augmented_jacobian(mech, path, q)
+    null = null_vector_from_jacobian(d_q_h)
+    dq, ddq = jax.jvp(field, (q,), (field(q),))
+    x, g_prime, g_second = path.derivatives(q[0])
+    theta_a = q[1:]
+    d_x_f = output_jacobian(mech, x, theta_a)
+    scale = row_scale(d_q_h)
+    return {
+        "s": q[0],
+        "x": x,
+        "dx": g_prime * dq[0],
+        "ddx": g_second * dq[0] ** 2 + g_prime * ddq[0],
+        "ds": dq[0],
+        "dds": ddq[0],
+        "theta_a": theta_a,
+        "dtheta_a": dq[1:],
+        "ddtheta_a": ddq[1:],
+        "theta_p": mech.passive_joints(x, theta_a),
+        "null_vector": null,
+        "b": law.b(q, null, g_prime),
+        "det_dk": jnp.linalg.det(d_x_f),
+        "det_ik": jnp.linalg.det(d_q_h[:, 1:]),
+        "dk_measure": dk_measure(d_x_f),
+        "null_normalized": null / jnp.maximum(scale, jnp.finfo(q.dtype).tiny),
+        "residual": jnp.max(jnp.abs(closure(mech, path, q))),
+    }
+
+
+sample_trajectory = jax.jit(jax.vmap(sample, in_axes=(None, None, None, 0)))
+
+
+@dataclasses.dataclass(frozen=True)
+class SimulationResult:
+    """A simulated SC trajectory. Every array is time-major, shape (N, ...).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Time [s].
+    q : ndarray, shape (N, n+1)
+        Augmented coordinates [s, theta_a].
+    arrays : dict of ndarray
+        ``s`` (N,), ``x``, ``dx``, ``ddx`` (N, n) in path units and their time
+        derivatives, ``theta_a``, ``dtheta_a``, ``ddtheta_a`` (N, n) [rad, rad/s,
+        rad/s^2], ``theta_p`` (N, n_p) [rad], ``null_vector`` (N, n+1), ``b`` (N,),
+        ``det_dk`` = det D_x f and ``det_ik`` = det D_theta f (N,), ``dk_measure``
+        (N,) = det D_x f / prod of its row norms, ``null_normalized`` (N, n+1),
+        ``residual`` (N,) = max_i |f_i(g(s), theta_a)|.
+    events : list of Event
+        Singularity events in time order.
+    status : Status
+    message : str
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    arrays: dict[str, np.ndarray]
+    events: list
+    status: Status
+    message: str
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "t":
+            return self.t
+        return self.arrays[name]
+
+    @property
+    def success(self) -> bool:
+        return self.status != Status.NON_FINITE

@@ -1,0 +1,92 @@
+"""One call from a start state to a trajectory with its singularity events."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from scpm.mechanisms.base import Mechanism
+from scpm.paths import Path
+from scpm.sc.events import EventOptions, find_events
+from scpm.sc.integrate import STATUS_MESSAGES, SimulationResult, Status, integrate, sample_trajectory
+from scpm.sc.timelaw import TimeLaw
+
+
+def simulate(
+    mech: Mechanism,
+    path: Path,
+    law: TimeLaw,
+    q0,
+    *,
+    duration: float = 20.0,
+    step: float = 0.01,
+    correction_iterations: int = 1,
+    stop_at_stationary: bool = True,
+    stationary_tol: float = 1e-6,
+    event_options: EventOptions = EventOptions(),
+    unroll: int = 1,
+) -> SimulationResult:
+    """Integrate q' = b n(q) with RK4 and find the singularity events.
+
+    Parameters
+    ----------
+    mech, path, law
+        The mechanism, the output path x = g(s) and the time law of b.
+    q0 : array_like, shape (n+1,)
+        Start [s, theta_a]; it should satisfy h(q0) = 0.
+    duration : float
+        Length of the time window [s].
+    step : float
+        RK4 step [s]; the paper uses 0.01.
+    correction_iterations : int
+        Gauss-Newton projections onto h(q) = 0 after each step (the closed-loop
+        command generator); 0 integrates open loop and lets the residual drift.
+    stop_at_stationary : bool
+        Stop at the approach to a stationary point (|n| / prod |rows of D_q h| below
+        ``stationary_tol``), which the exact flow never leaves; with False the
+        discrete motion runs on past it.
+
+    Returns
+    -------
+    SimulationResult
+        Samples every ``step`` seconds, time-major, with events and status.
+    """
+    if not (math.isfinite(step) and step > 0):
+        raise ValueError(f"motion.step: must be a positive number of seconds, got {step}")
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"motion.duration: must be a positive number of seconds, got {duration}")
+    n_steps = max(1, int(round(duration / step)))
+    q0 = jnp.asarray(q0, dtype=float)
+    qs, n_valid, status = integrate(
+        mech,
+        path,
+        law,
+        q0,
+        jnp.asarray(step),
+        n_steps=n_steps,
+        correction_iterations=correction_iterations,
+        stop_at_stationary=stop_at_stationary,
+        stationary_tol=jnp.asarray(stationary_tol),
+        unroll=unroll,
+    )
+    n_valid = int(n_valid)
+    status = Status(int(status))
+    qs = qs[:n_valid]
+    arrays = {k: np.asarray(v) for k, v in sample_trajectory(mech, path, law, qs).items()}
+    arrays["ik_measure"] = arrays["null_normalized"][:, 0]
+    t = step * np.arange(n_valid)
+    q = np.asarray(qs)
+    events = find_events(
+        mech,
+        path,
+        law,
+        t,
+        q,
+        measures=arrays,
+        stationary_index=n_valid - 1 if status == Status.STATIONARY_POINT else None,
+        correction_iterations=correction_iterations,
+        options=event_options,
+    )
+    return SimulationResult(t=t, q=q, arrays=arrays, events=events, status=status, message=STATUS_MESSAGES[status])

@@ -1,0 +1,112 @@
+"""Time laws for the scalar b of q' = b n(q) (eq. (9)).
+
+Since b is arbitrary, it sets the speed along the solution curve; its sign sets the
+direction. Every law here keeps that sign fixed, so the direction of motion stays
+continuous through singularities, and none divides by a quantity that can vanish.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import jax.numpy as jnp
+from jax import Array
+
+from scpm._pytree import pytree_dataclass
+
+
+class TimeLaw(abc.ABC):
+    """b as a function of the state."""
+
+    @abc.abstractmethod
+    def b(self, q: Array, null: Array, tangent: Array) -> Array:
+        """The scalar b.
+
+        Parameters
+        ----------
+        q : Array, shape (n+1,)
+            Augmented coordinates [s, theta_a].
+        null : Array, shape (n+1,)
+            n(q), eq. (10).
+        tangent : Array, shape (n,)
+            g'(s), the path tangent.
+        """
+
+
+@pytree_dataclass
+class NaturalMotion(TimeLaw):
+    """Natural motion: b constant (the paper uses b = 1).
+
+    Parameters
+    ----------
+    b0 : Array, shape ()
+        The constant b; its unit makes b n(q) a rate in 1/s.
+    """
+
+    b0: Array
+
+    @classmethod
+    def create(cls, b: float = 1.0) -> "NaturalMotion":
+        b = float(b)
+        if not jnp.isfinite(b) or b == 0.0:
+            raise ValueError(f"motion.b: must be a finite non-zero number, got {b}")
+        return cls(b0=jnp.asarray(b))
+
+    def b(self, q: Array, null: Array, tangent: Array) -> Array:
+        return self.b0
+
+
+@pytree_dataclass
+class SpeedLaw(TimeLaw):
+    """Desired path speed, reduced so that no active joint exceeds a velocity limit.
+
+    |b| = 1 / softmax(|g'| |v0| / speed, |v_i| / max_joint_speed, 1 / b_max), where
+    softmax is a p-norm (p = 8): smooth, so RK4 keeps its order, and within 9 % of the
+    true maximum. Each term is a ratio to a positive constant, so nothing divides by
+    zero; the 1 / b_max term bounds b at stationary points, where n vanishes.
+
+    Parameters
+    ----------
+    speed : Array, shape ()
+        Desired speed along the path, |dx/dt| [path units per s; m/s for a line].
+    max_joint_speed : Array, shape ()
+        Velocity limit of every active joint [rad/s].
+    b_max : Array, shape ()
+        Upper bound on |b|.
+    direction : Array, shape ()
+        +1 or -1: the sign of b, fixed for the whole motion.
+    """
+
+    speed: Array
+    max_joint_speed: Array
+    b_max: Array
+    direction: Array
+
+    _P = 8.0
+
+    @classmethod
+    def create(cls, speed: float, max_joint_speed: float, *, b_max: float = 1e6, direction: float = 1.0):
+        for name, value in (("motion.speed", speed), ("motion.max_joint_speed", max_joint_speed), ("motion.b_max", b_max)):
+            value = float(value)
+            if not (jnp.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name}: must be a positive number, got {value}")
+        if float(direction) not in (1.0, -1.0):
+            raise ValueError(f"motion.direction: must be +1 or -1, got {direction}")
+        return cls(
+            speed=jnp.asarray(float(speed)),
+            max_joint_speed=jnp.asarray(float(max_joint_speed)),
+            b_max=jnp.asarray(float(b_max)),
+            direction=jnp.asarray(float(direction)),
+        )
+
+    def b(self, q: Array, null: Array, tangent: Array) -> Array:
+        terms = jnp.concatenate(
+            [
+                (jnp.linalg.norm(tangent) * jnp.abs(null[0]) / self.speed)[None],
+                jnp.abs(null[1:]) / self.max_joint_speed,
+                (1.0 / self.b_max)[None],
+            ]
+        )
+        largest = jnp.max(terms)  # >= 1 / b_max > 0: scaling keeps the p-norm finite
+        soft_max = largest * jnp.sum((terms / largest) ** self._P) ** (1.0 / self._P)
+        return self.direction / soft_max
