@@ -30,7 +30,7 @@ from scpm.sc import (  # noqa: E402
     null_vector_minors,
     simulate,
 )
-
+from scpm.io.scenario import Scenario, ScenarioError, load_scenario, run_scenario  # noqa: E402
 
 __version__ = "0.1.0"
 
@@ -43,15 +43,16 @@ __all__ = [
     "Mechanism",
     "NaturalMotion",
     "Path",
-
+    "Scenario",
+    "ScenarioError",
     "SimulationResult",
     "SpeedLaw",
     "Status",
     "augmented_jacobian",
     "find_events",
-
+    "load_scenario",
     "null_vector",
     "null_vector_minors",
-
+    "run_scenario",
     "simulate",
 ]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Callable
-from typing import Any
+from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -57,6 +57,9 @@ class LinePath(Path):
 
     point0: Array
     direction: Array
+
+    kind: ClassVar[str] = "line"
+    parameter_names: ClassVar[tuple[str, ...]] = ("point", "direction")
 
     @classmethod
     def create(cls, point, direction) -> "LinePath":
@@ -109,3 +112,7 @@ class CustomPath(Path):
 
     def point(self, s: Array) -> Array:
         return jnp.asarray(self.fn(s, self.params))
+
+
+PATHS: dict[str, type] = {"line": LinePath}
+"""Path classes by their scenario-file ``kind``; each has ``create(**parameters)``."""

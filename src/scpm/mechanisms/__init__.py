@@ -3,4 +3,7 @@
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.five_bar import FiveBar
 
-__all__ = ["FiveBar", "Mechanism"]
+MECHANISMS: dict[str, type[Mechanism]] = {cls.kind: cls for cls in (FiveBar,)}
+"""Mechanism classes by their scenario-file ``kind``."""
+
+__all__ = ["MECHANISMS", "FiveBar", "Mechanism"]

@@ -34,11 +34,19 @@ class Mechanism(abc.ABC):
         Total number of passive joint coordinates over all sub-chains.
     kind : str
         Name used in scenario files (``[mechanism] kind = ...``).
+    parameter_names : tuple of str
+        Keyword arguments of ``create``, read from the scenario's ``[mechanism]`` table.
     """
 
     n: ClassVar[int]
     n_p: ClassVar[int]
     kind: ClassVar[str]
+    parameter_names: ClassVar[tuple[str, ...]]
+
+    @classmethod
+    @abc.abstractmethod
+    def create(cls, **parameters) -> "Mechanism":
+        """Build a validated mechanism from plain numbers (SI units)."""
 
     @abc.abstractmethod
     def constraint(self, x: Array, theta_a: Array) -> Array:
@@ -93,10 +101,6 @@ class Mechanism(abc.ABC):
     @abc.abstractmethod
     def validate(self) -> None:
         """Raise ``ValueError("field: reason")`` for non-physical parameters."""
-
-    @property
-    def n_active(self) -> int:
-        return self.n
 
 
 def check_positive_lengths(name: str, values: Array, count: int) -> None:

@@ -52,6 +52,7 @@ class FiveBar(Mechanism):
     n: ClassVar[int] = 2
     n_p: ClassVar[int] = 2
     kind: ClassVar[str] = "five_bar"
+    parameter_names: ClassVar[tuple[str, ...]] = ("a", "l", "m")
 
     @classmethod
     def create(cls, a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0)) -> "FiveBar":

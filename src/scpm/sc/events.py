@@ -7,9 +7,10 @@ fourth-order zero of det D_x f at the five-bar's coincident elbows) of
 * det D_theta f = v0, the inverse-kinematics (IK) determinant,
 
 plus the approach to a stationary point (n(q) -> 0). Candidates are screened on the
-samples, then located by root finding (scipy's ``brentq``) on a dense output: one RK4
-step of the SC flow from the nearest sample, projected onto h(q) = 0. A crossing is the
-root of the (normalised) determinant; a touching is the root of its time derivative.
+samples, then located by bisection on a dense output (one RK4 step of the SC flow from
+the nearest sample, projected onto h(q) = 0), compiled and batched over all candidates.
+A crossing is the root of the (normalised) determinant; a touching is the root of its
+time derivative, kept only where the determinant reaches zero there.
 
 Classification follows section 2.2 and Proposition 2 of the paper, on the null vector
 normalised by prod_i |row_i of D_q h| (elements in [-1, 1], see ``row_scale``):
@@ -34,7 +35,6 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy.optimize import brentq
 
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
@@ -152,47 +152,118 @@ def _measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
     )
 
 
-@partial(jax.jit, static_argnames=("correction_iterations",))
-def _probe(mech, path, law, q_base, tau, correction_iterations):
-    """Dense output at q_base + tau: state, measures and their time derivatives."""
-    q = rk4_step(mech, path, law, q_base, tau)
+def _state_at(mech, path, law, samples, t0, step, time, correction_iterations):
+    """Dense output: q(time) by one RK4 step from the nearest sample, projected onto h = 0."""
+    k = jnp.clip(jnp.round((time - t0) / step).astype(int), 0, samples.shape[0] - 1)
+    q = rk4_step(mech, path, law, samples[k], time - (t0 + k * step))
     if correction_iterations:
         q = project_to_closure(mech, path, q, correction_iterations)
+    return q
+
+
+def _describe_one(mech, path, law, samples, t0, step, time, correction_iterations):
+    q = _state_at(mech, path, law, samples, t0, step, time, correction_iterations)
     dq = velocity(mech, path, law, q)
     values, rates = jax.jvp(partial(_measures, mech, path), (q,), (dq,))
-    null = null_vector_from_jacobian(augmented_jacobian(mech, path, q))
-    scale = row_scale(augmented_jacobian(mech, path, q))
-    return q, dq, values, rates, null, null / jnp.maximum(scale, jnp.finfo(q.dtype).tiny)
+    d_q_h = augmented_jacobian(mech, path, q)
+    null = null_vector_from_jacobian(d_q_h)
+    normalized = null / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
+    return {
+        "q": q,
+        "dq": dq,
+        "x": path.point(q[0]),
+        "dx": path.tangent(q[0]) * dq[0],
+        "values": values,
+        "rates": rates,
+        "null": null,
+        "normalized": normalized,
+    }
+
+
+def _locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
+    """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
+
+    With ``iterations = 0`` and lo = hi this only describes the state at lo: one compiled
+    function serves both, so it is traced once per process.
+    """
+
+    def func(time):
+        d = _describe_one(mech, path, law, samples, t0, step, time, correction_iterations)
+        return jnp.where(derivative, d["rates"][which], d["values"][which])
+
+    def body(_, carry):
+        lo, hi, f_lo = carry
+        mid = 0.5 * (lo + hi)
+        f_mid = func(mid)
+        same = jnp.sign(f_mid) == jnp.sign(f_lo)
+        return jnp.where(same, mid, lo), jnp.where(same, hi, mid), jnp.where(same, f_mid, f_lo)
+
+    lo, hi, _ = jax.lax.fori_loop(0, iterations, body, (lo, hi, func(lo)))
+    time = 0.5 * (lo + hi)
+    return time, _describe_one(mech, path, law, samples, t0, step, time, correction_iterations)
+
+
+@partial(jax.jit, static_argnames=("correction_iterations",))
+def _locate(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
+    one = partial(_locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
+    return jax.vmap(one, in_axes=(0, 0, 0, 0, None))(lo, hi, which, derivative, iterations)
 
 
 class _DenseOutput:
-    """q(t) between samples: one RK4 step from the nearest sample."""
+    """Batched evaluation of the SC flow between samples, compiled once per model."""
 
-    def __init__(self, mech, path, law, t, q, correction_iterations):
-        self.args = (mech, path, law)
-        self.t = t
-        self.q = q
+    def __init__(self, mech, path, law, t, q, correction_iterations, time_tol):
+        step = float(t[1] - t[0])
+        self.args = (mech, path, law, jnp.asarray(q), jnp.asarray(float(t[0])), jnp.asarray(step))
         self.correction_iterations = correction_iterations
+        # Brackets are at most two steps wide; a fixed count compiles once per step size.
+        self.iterations = int(np.ceil(np.log2(2.0 * step / time_tol))) + 1
 
-    def probe(self, time: float):
-        k = int(np.clip(np.rint((time - self.t[0]) / (self.t[1] - self.t[0])), 0, len(self.t) - 1))
-        out = _probe(*self.args, jnp.asarray(self.q[k]), jnp.asarray(time - self.t[k]), self.correction_iterations)
-        return [np.asarray(v) for v in out]
+    _CHUNK = 64  # one batch shape, so each compiled function is traced and compiled once
 
-    def value(self, time: float, index: int, derivative: bool) -> float:
-        _, _, values, rates, _, _ = self.probe(time)
-        return float(rates[index] if derivative else values[index])
+    def _chunked(self, func, *columns: np.ndarray) -> list:
+        size = len(columns[0])
+        outputs = []
+        for start in range(0, size, self._CHUNK):
+            part = [c[start : start + self._CHUNK] for c in columns]
+            pad = self._CHUNK - len(part[0])
+            part = [np.concatenate([c, np.repeat(c[-1:], pad, axis=0)]) for c in part]
+            outputs.append((func(*(jnp.asarray(c) for c in part)), len(part[0]) - pad))
+        return outputs
 
+    def _run(self, lo, hi, which, derivative, iterations: int):
+        chunks = self._chunked(
+            lambda *cols: _locate(
+                *self.args, *cols, jnp.asarray(iterations), correction_iterations=self.correction_iterations
+            ),
+            np.asarray(lo, dtype=float),
+            np.asarray(hi, dtype=float),
+            np.asarray(which, dtype=int),
+            np.asarray(derivative, dtype=bool),
+        )
+        times = np.concatenate([np.asarray(out[0])[:used] for out, used in chunks])
+        described = {k: np.concatenate([np.asarray(out[1][k])[:used] for out, used in chunks]) for k in chunks[0][0][1]}
+        return times, described
 
-def _root(func, lo: float, hi: float, tol: float) -> float | None:
-    f_lo, f_hi = func(lo), func(hi)
-    if f_lo == 0.0:
-        return lo
-    if f_hi == 0.0:
-        return hi
-    if np.sign(f_lo) == np.sign(f_hi):
-        return None
-    return float(brentq(func, lo, hi, xtol=tol, rtol=4 * np.finfo(float).eps))
+    def describe(self, times) -> dict[str, np.ndarray]:
+        """State, measures, rates and null vectors at each time; arrays of leading size len(times)."""
+        times = np.asarray(times, dtype=float)
+        zeros = np.zeros(len(times), dtype=int)
+        return self._run(times, times, zeros, zeros.astype(bool), 0)[1]
+
+    def roots(self, lo, hi, which, derivative) -> np.ndarray:
+        """Bisection for sign changes of measure ``which`` (or its rate) in [lo, hi]; NaN where none."""
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        if lo.size == 0:
+            return lo
+        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+        ends = self.describe(np.concatenate([lo, hi]))
+        rows = np.arange(2 * lo.size)
+        both = np.concatenate([which, which])
+        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][rows, both], ends["values"][rows, both])
+        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
+        found, _ = self._run(lo, hi, which, derivative, self.iterations)
+        return np.where(bracketed, found, np.nan)
 
 
 def _candidates(values: np.ndarray, screen: float) -> list[tuple[str, int]]:
@@ -245,52 +316,68 @@ def find_events(
     """
     if len(t) < 3:
         return []
-    dense = _DenseOutput(mech, path, law, np.asarray(t), np.asarray(q), correction_iterations)
+    t = np.asarray(t, dtype=float)
+    dense = _DenseOutput(mech, path, law, t, q, correction_iterations, options.time_tol)
     step = float(t[1] - t[0])
     tol = options.time_tol
-    found: list[tuple[float, str, str]] = []
-    for index, (source, series) in enumerate((("dk", measures["dk_measure"]), ("ik", measures["ik_measure"]))):
-        for contact, k in _candidates(np.asarray(series), options.screen):
-            if contact == "crossing":
-                lo, hi = t[k], t[min(k + 1, len(t) - 1)]
-                if series[k] == 0.0:
-                    time = float(t[k])
-                else:
-                    time = _root(lambda u: dense.value(u, index, False), lo, hi, tol)
-            else:
-                lo, hi = t[k - 1], t[k + 1]
-                time = _root(lambda u: dense.value(u, index, True), lo, hi, tol)
-                if time is None or abs(dense.value(time, index, False)) > options.singular_tol:
-                    continue
-            if time is None:
-                continue
-            if source == "dk":
-                # A dual self-motion is where the active joints stand still: a simple zero of
-                # joint_share, located far more sharply than a high-order zero of det D_x f.
-                near = _root(lambda u: dense.value(u, 2, True), max(t[0], time - step), min(t[-1], time + step), tol)
-                if near is not None and dense.value(near, 2, False) <= options.zero_tol**2:
-                    time = near
-            found.append((time, source, contact))
+
+    lo, hi, which, derivative, sources, contacts = [], [], [], [], [], []
+    for index, source in ((0, "dk"), (1, "ik")):
+        for contact, k in _candidates(np.asarray(measures[f"{source}_measure"]), options.screen):
+            lo.append(t[k] if contact == "crossing" else t[k - 1])
+            hi.append(t[min(k + 1, len(t) - 1)])
+            which.append(index)
+            derivative.append(contact == "touching")
+            sources.append(source)
+            contacts.append(contact)
+    times = dense.roots(lo, hi, which, derivative)
+    keep = np.isfinite(times)
+    located = np.nonzero(keep)[0]
+    if located.size:
+        # A touching is an extremum of the determinant: an event only where it reaches zero.
+        at = dense.describe(times[located])["values"][np.arange(located.size), np.asarray(which)[located]]
+        keep[located[np.asarray(derivative)[located] & (np.abs(at) > options.singular_tol)]] = False
+    found = [(float(times[i]), sources[i], contacts[i]) for i in np.nonzero(keep)[0]]
+
+    # A dual self-motion is where the active joints stand still: a simple zero of
+    # joint_share, located far more sharply than a high-order zero of det D_x f.
+    dk_found = [i for i, f in enumerate(found) if f[1] == "dk"]
+    if dk_found:
+        centre = np.array([found[i][0] for i in dk_found])
+        near = dense.roots(
+            np.maximum(t[0], centre - step), np.minimum(t[-1], centre + step), np.full(len(dk_found), 2), np.ones(len(dk_found), bool)
+        )
+        ok = np.isfinite(near)
+        if ok.any():
+            share = dense.describe(near[ok])["values"][:, 2]
+            for i, time, value in zip(np.asarray(dk_found)[ok], near[ok], share):
+                if value <= options.zero_tol**2:
+                    found[i] = (float(time), found[i][1], found[i][2])
 
     found.sort()
     merged: list[tuple[float, str, str]] = []
+    window = max(1e3 * tol, 1e-9)
     for time, source, contact in found:
-        if merged and abs(time - merged[-1][0]) <= 1e3 * max(tol, 1e-9) and merged[-1][1] != source:
-            prev = merged[-1]
-            keep = time if source == "ik" else prev[0]  # IK zeros are simple: locate there
-            merged[-1] = (keep, "dk+ik", prev[2] if prev[2] == contact else "crossing")
-        elif not (merged and abs(time - merged[-1][0]) <= 1e3 * max(tol, 1e-9)):
-            merged.append((time, source, contact))
-
-    events = [_classify(dense, time, source, contact, options) for time, source, contact in merged]
+        if merged and abs(time - merged[-1][0]) <= window:
+            prev_time, prev_source, prev_contact = merged[-1]
+            if prev_source != source:
+                keep_time = time if source == "ik" else prev_time  # IK zeros are simple: locate there
+                merged[-1] = (keep_time, "dk+ik", prev_contact if prev_contact == contact else "crossing")
+            continue
+        merged.append((time, source, contact))
     if stationary_index is not None:
-        events.append(_classify(dense, float(t[stationary_index]), "stationary", "approach", options))
+        merged.append((float(t[stationary_index]), "stationary", "approach"))
+    if not merged:
+        return []
+    described = dense.describe([m[0] for m in merged])
+    events = [_classify(described, i, m, options) for i, m in enumerate(merged)]
     return sorted(events, key=lambda e: e.t)
 
 
-def _classify(dense: _DenseOutput, time: float, source: str, contact: str, options: EventOptions) -> Event:
-    q, dq, values, _, null, nu = dense.probe(time)
-    mech, path, _ = dense.args
+def _classify(described: dict, i: int, found: tuple[float, str, str], options: EventOptions) -> Event:
+    time, source, contact = found
+    q, dq, values, null, nu = (described[k][i] for k in ("q", "dq", "values", "null", "normalized"))
+    x, dx = described["x"][i], described["dx"][i]
     zero = np.abs(nu) <= options.zero_tol
     dk_singular = abs(values[0]) <= options.singular_tol or source in ("dk", "dk+ik")
     ik_singular = abs(values[1]) <= options.singular_tol or source in ("ik", "dk+ik")
@@ -304,17 +391,16 @@ def _classify(dense: _DenseOutput, time: float, source: str, contact: str, optio
         kind = EventKind.DUAL_SELF_MOTION
     else:
         kind = EventKind.DK_MASKED
-    g_prime = np.asarray(path.tangent(jnp.asarray(q[0])))
     return Event(
         t=float(time),
         s=float(q[0]),
         kind=kind,
         source=source,
         contact=contact,
-        x=np.asarray(path.point(jnp.asarray(q[0]))),
+        x=x.copy(),
         theta_a=q[1:].copy(),
-        null_vector=null,
-        dx=g_prime * dq[0],
+        null_vector=null.copy(),
+        dx=dx.copy(),
         dtheta_a=dq[1:].copy(),
         dk_measure=float(values[0]),
         ik_measure=float(values[1]),

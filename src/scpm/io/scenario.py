@@ -1,0 +1,295 @@
+"""Scenario files (TOML): parsing and validation.
+
+A scenario names a mechanism, an output path, a start and a motion::
+
+    [mechanism]
+    kind = "five_bar"
+    a = [1.0, 1.0]            # [m]
+    l = [1.0, 1.0]            # [m]
+    m = [1.0, 1.0]            # [m]
+    [path]
+    kind = "line"
+    point = [-0.7, 1.0]       # x at s = 0 [m]
+    direction = [1.0, 0.0]    # normalised: s is arc length [m]
+    [start]
+    s = 0.0
+    theta_a = [2.78, 0.26]    # active joint angles [rad], or instead:
+    # working_mode = [1, -1]  # inverse-kinematics branch per leg
+    [motion]
+    law = "natural"           # or "speed" (speed, max_joint_speed, b_max, direction)
+    b = 1.0                   # natural motion
+    duration = 20.0           # [s]
+    step = 0.01               # [s]
+    correction = true         # closed-loop projection onto the closure
+    stop_at_stationary = true
+
+Every problem is reported as :class:`ScenarioError` with a one-line message that
+starts with the offending field, e.g. ``mechanism.l: lengths must be positive``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path as FilePath
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from scpm.mechanisms import MECHANISMS, Mechanism
+from scpm.paths import PATHS, Path
+from scpm.sc.events import EventOptions
+from scpm.sc.integrate import SimulationResult
+from scpm.sc.simulate import simulate
+from scpm.sc.timelaw import NaturalMotion, SpeedLaw, TimeLaw
+
+
+class ScenarioError(ValueError):
+    """Invalid scenario; the message names the field first."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, ready to simulate.
+
+    Attributes
+    ----------
+    mechanism, path, law
+        Model objects (pytrees).
+    q0 : ndarray, shape (n+1,)
+        Start [s, theta_a] on the closure.
+    duration, step : float
+        Time window and RK4 step [s].
+    correction_iterations : int
+        Closure projections per step (0: open loop).
+    stop_at_stationary : bool
+    event_options : EventOptions
+    name : str
+        File stem, used in titles.
+    """
+
+    mechanism: Mechanism
+    path: Path
+    law: TimeLaw
+    q0: np.ndarray
+    duration: float
+    step: float
+    correction_iterations: int
+    stop_at_stationary: bool
+    event_options: EventOptions
+    name: str = "scenario"
+
+
+_TOP_LEVEL = {"mechanism", "path", "start", "motion", "events"}
+
+
+def load_scenario(file: str | FilePath) -> Scenario:
+    """Read and validate a scenario file; raises :class:`ScenarioError`."""
+    file = FilePath(file)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"{file}: cannot read scenario file ({exc.strerror})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{file}: malformed TOML ({exc})") from None
+    return parse_scenario(data, name=file.stem)
+
+
+def parse_scenario(data: dict[str, Any], *, name: str = "scenario") -> Scenario:
+    """Validate a scenario given as nested dicts (the parsed TOML)."""
+    _no_unknown_keys("", data, _TOP_LEVEL)
+    mechanism = _build("mechanism", _table(data, "mechanism"), MECHANISMS)
+    path = _build("path", _table(data, "path"), PATHS)
+    if path.dim != mechanism.n:
+        raise ScenarioError(f"path: a {path.dim}-D path for a mechanism with {mechanism.n} output coordinates")
+    motion = _table(data, "motion")
+    law, motion_options = _motion(motion)
+    q0 = _start(_table(data, "start"), mechanism, path)
+    events = data.get("events", {})
+    if not isinstance(events, dict):
+        raise ScenarioError("events: must be a table")
+    _no_unknown_keys("events", events, {f.name for f in dataclasses.fields(EventOptions)})
+    event_options = EventOptions(**{k: _positive(f"events.{k}", v) for k, v in events.items()})
+    return Scenario(mechanism=mechanism, path=path, law=law, q0=q0, event_options=event_options, name=name, **motion_options)
+
+
+def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) -> SimulationResult:
+    """Simulate a scenario; ``stop_at_stationary`` overrides the file's choice."""
+    return simulate(
+        scenario.mechanism,
+        scenario.path,
+        scenario.law,
+        scenario.q0,
+        duration=scenario.duration,
+        step=scenario.step,
+        correction_iterations=scenario.correction_iterations,
+        stop_at_stationary=scenario.stop_at_stationary if stop_at_stationary is None else stop_at_stationary,
+        event_options=scenario.event_options,
+    )
+
+
+# -- helpers -----------------------------------------------------------------------
+def _table(data: dict, key: str, prefix: str = "") -> dict:
+    field = f"{prefix}{key}"
+    if key not in data:
+        raise ScenarioError(f"{field}: missing table [{field}]")
+    if not isinstance(data[key], dict):
+        raise ScenarioError(f"{field}: must be a table [{field}]")
+    return data[key]
+
+
+def _no_unknown_keys(prefix: str, table: dict, allowed: set[str]) -> None:
+    for key in table:
+        if key not in allowed:
+            field = f"{prefix}.{key}" if prefix else key
+            raise ScenarioError(f"{field}: unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _require(table: dict, prefix: str, key: str) -> Any:
+    if key not in table:
+        raise ScenarioError(f"{prefix}.{key}: missing key")
+    return table[key]
+
+
+def _number(field: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{field}: expected a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScenarioError(f"{field}: expected a finite number, got {value}")
+    return value
+
+
+def _positive(field: str, value: Any) -> float:
+    value = _number(field, value)
+    if value <= 0:
+        raise ScenarioError(f"{field}: must be positive, got {value}")
+    return value
+
+
+def _numbers(field: str, value: Any) -> list[float]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, list):
+        raise ScenarioError(f"{field}: expected a list of numbers, got {value!r}")
+    out = []
+    for item in value:
+        if isinstance(item, bool) or not isinstance(item, (int, float)):
+            raise ScenarioError(f"{field}: expected a list of numbers, got {value!r}")
+        out.append(float(item))
+    if not all(math.isfinite(v) for v in out):
+        raise ScenarioError(f"{field}: values must be finite numbers, got {out}")
+    return out
+
+
+def _build(section: str, table: dict, registry: dict[str, type]):
+    kind = _require(table, section, "kind")
+    if kind not in registry:
+        raise ScenarioError(f"{section}.kind: unknown kind {kind!r} (known: {', '.join(sorted(registry))})")
+    cls = registry[kind]
+    _no_unknown_keys(section, table, {"kind", *cls.parameter_names})
+    params = {key: _numbers(f"{section}.{key}", _require(table, section, key)) for key in cls.parameter_names}
+    try:
+        return cls.create(**params)
+    except ValueError as exc:
+        message = str(exc)
+        if not message.startswith(f"{section}."):
+            message = f"{section}.{message}"
+        raise ScenarioError(message) from None
+
+
+def _motion(table: dict) -> tuple[TimeLaw, dict]:
+    law_name = table.get("law", "natural")
+    common = {"law", "duration", "step", "correction", "stop_at_stationary"}
+    if law_name == "natural":
+        _no_unknown_keys("motion", table, common | {"b"})
+        law: TimeLaw = NaturalMotion.create(_number("motion.b", table.get("b", 1.0)))
+    elif law_name == "speed":
+        _no_unknown_keys("motion", table, common | {"speed", "max_joint_speed", "b_max", "direction"})
+        law = SpeedLaw.create(
+            speed=_positive("motion.speed", _require(table, "motion", "speed")),
+            max_joint_speed=_positive("motion.max_joint_speed", _require(table, "motion", "max_joint_speed")),
+            b_max=_positive("motion.b_max", table.get("b_max", 1e6)),
+            direction=_number("motion.direction", table.get("direction", 1.0)),
+        )
+    else:
+        raise ScenarioError(f"motion.law: unknown law {law_name!r} (known: natural, speed)")
+    correction = table.get("correction", True)
+    if isinstance(correction, bool):
+        iterations = int(correction)
+    elif isinstance(correction, int) and correction >= 0:
+        iterations = correction
+    else:
+        raise ScenarioError(f"motion.correction: expected true, false or a number of iterations, got {correction!r}")
+    stop = table.get("stop_at_stationary", True)
+    if not isinstance(stop, bool):
+        raise ScenarioError(f"motion.stop_at_stationary: expected true or false, got {stop!r}")
+    options = {
+        "duration": _positive("motion.duration", _require(table, "motion", "duration")),
+        "step": _positive("motion.step", table.get("step", 0.01)),
+        "correction_iterations": iterations,
+        "stop_at_stationary": stop,
+    }
+    if options["step"] > options["duration"]:
+        raise ScenarioError(f"motion.step: {options['step']} s is longer than motion.duration {options['duration']} s")
+    return law, options
+
+
+@jax.jit
+def _inverse_kinematics_branches(mechanism: Mechanism, path: Path, s):
+    """x = g(s), the reach margins and both IK branches of every sub-chain, compiled once."""
+    x = path.point(s)
+    ones = jnp.ones(mechanism.n, dtype=int)
+    return x, mechanism.reach_margin(x), mechanism.inverse_kinematics(x, ones), mechanism.inverse_kinematics(x, -ones)
+
+
+def start_state(mechanism: Mechanism, path: Path, s: float, *, theta_a=None, working_mode=None) -> np.ndarray:
+    """q0 = [s, theta_a] on the closure, from explicit angles or a working mode.
+
+    Explicit angles must lie within 1e-3 rad of an inverse-kinematics solution; they
+    are then replaced by that solution so that h(q0) = 0 to round-off.
+    """
+    n = mechanism.n
+    x, margin, positive, negative = (np.asarray(v) for v in _inverse_kinematics_branches(mechanism, path, jnp.asarray(float(s))))
+    for leg in np.nonzero(~(margin >= 0))[0]:
+        raise ScenarioError(
+            f"start.s: output point x = {x.round(6).tolist()} is out of reach of sub-chain {leg + 1}: "
+            "no inverse-kinematics solution"
+        )
+    if working_mode is not None:
+        modes = np.asarray(working_mode)
+        if modes.shape != (n,) or not np.all(np.isin(modes, (-1, 1))):
+            raise ScenarioError(f"start.working_mode: expected {n} values, each +1 or -1, got {working_mode!r}")
+        theta = np.where(modes > 0, positive, negative)
+    else:
+        wanted = np.asarray(theta_a, dtype=float)
+        if wanted.shape != (n,):
+            raise ScenarioError(f"start.theta_a: expected {n} angles, got {theta_a!r}")
+        gaps = [np.abs(np.angle(np.exp(1j * (branch - wanted)))) for branch in (positive, negative)]
+        theta = np.where(gaps[0] <= gaps[1], positive, negative)
+        for leg in np.nonzero(np.minimum(*gaps) > 1e-3)[0]:
+            raise ScenarioError(
+                f"start.theta_a: angle {wanted[leg]:.6g} rad of sub-chain {leg + 1} is no inverse-kinematics solution "
+                f"at s = {s} (nearest: {theta[leg]:.6g} rad)"
+            )
+        theta = wanted + np.angle(np.exp(1j * (theta - wanted)))
+    return np.concatenate([[s], theta])
+
+
+def _start(table: dict, mechanism: Mechanism, path: Path) -> np.ndarray:
+    _no_unknown_keys("start", table, {"s", "theta_a", "working_mode"})
+    s = _number("start.s", _require(table, "start", "s"))
+    has_theta, has_mode = "theta_a" in table, "working_mode" in table
+    if has_theta == has_mode:
+        raise ScenarioError("start.theta_a: give exactly one of start.theta_a and start.working_mode")
+    if has_theta:
+        return start_state(mechanism, path, s, theta_a=_numbers("start.theta_a", table["theta_a"]))
+    modes = table["working_mode"]
+    if not isinstance(modes, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in modes):
+        raise ScenarioError(f"start.working_mode: expected a list of +1/-1 integers, got {modes!r}")
+    return start_state(mechanism, path, s, working_mode=modes)

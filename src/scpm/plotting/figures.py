@@ -1,0 +1,119 @@
+"""The trajectory figure: determinants, null-space vector, snapshots at events.
+
+Laid out like the paper's Figures 2, 5, 6 and 8: DK = det D_x f and IK = det D_theta f
+against time, the null-space vector (output-point and active-joint rates), and the
+mechanism drawn to scale at its singular instants, each labelled with its kind.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path as FilePath
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from scpm.mechanisms.base import Mechanism  # noqa: E402
+from scpm.paths import Path  # noqa: E402
+from scpm.sc.integrate import SimulationResult  # noqa: E402
+
+KIND_COLORS = {
+    "trivial_self_motion": "tab:green",
+    "dual_self_motion": "tab:red",
+    "stationary_point": "black",
+    "dk_masked": "tab:purple",
+    "ik_dk_simultaneous": "tab:orange",
+}
+
+
+def _mark_events(ax, result: SimulationResult) -> None:
+    for event in result.events:
+        ax.axvline(event.t, color=KIND_COLORS[event.kind.value], lw=0.8, alpha=0.6, zorder=0)
+
+
+_KIND_PRIORITY = ["stationary_point", "dual_self_motion", "ik_dk_simultaneous", "dk_masked", "trivial_self_motion"]
+
+
+def _representative_events(result: SimulationResult, limit: int) -> list:
+    """First event of each distinct (kind, configuration), rarer kinds first, in time order."""
+    chosen, seen = [], set()
+    for event in result.events:
+        key = (event.kind.value, tuple(np.round(event.x, 3)), tuple(np.round(np.mod(event.theta_a, 2 * np.pi), 2)))
+        if key not in seen:
+            seen.add(key)
+            chosen.append(event)
+    chosen.sort(key=lambda e: _KIND_PRIORITY.index(e.kind.value))
+    return sorted(chosen[:limit], key=lambda e: e.t)
+
+
+def trajectory_figure(
+    result: SimulationResult,
+    mechanism: Mechanism,
+    path: Path,
+    file: str | FilePath,
+    *,
+    title: str = "",
+    max_snapshots: int = 6,
+) -> FilePath:
+    """Draw the trajectory figure into ``file`` (PNG) and return its path."""
+    snapshots = _representative_events(result, max_snapshots)
+    n_snap = max(len(snapshots), 1)
+    fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 9.5), layout="constrained")
+    grid = fig.add_gridspec(4, n_snap, height_ratios=[1, 1, 1.2, 1.5])
+    t = result.t
+    n = mechanism.n
+
+    ax_dk = fig.add_subplot(grid[0, :])
+    ax_dk.plot(t, result["det_dk"], color="tab:blue", label="DK = det $D_x f$")
+    ax_dk.plot(t, result["det_ik"], color="tab:gray", label=r"IK = det $D_\theta f$")
+    ax_dk.axhline(0.0, color="k", lw=0.5)
+    ax_dk.set_ylabel("determinant")
+    ax_dk.legend(loc="upper right", fontsize=8)
+    _mark_events(ax_dk, result)
+
+    ax_dkm = fig.add_subplot(grid[1, :], sharex=ax_dk)
+    ax_dkm.semilogy(t, np.abs(result["dk_measure"]), color="tab:blue", label="|DK| / prod |rows of $D_x f$|")
+    ax_dkm.semilogy(t, np.abs(result["ik_measure"]), color="tab:gray", label="|IK| / prod |rows of $D_q h$|")
+    ax_dkm.set_ylim(1e-12, 2)
+    ax_dkm.set_ylabel("normalised |det|")
+    ax_dkm.legend(loc="lower right", fontsize=8)
+    _mark_events(ax_dkm, result)
+
+    ax_null = fig.add_subplot(grid[2, :], sharex=ax_dk)
+    null = result["null_vector"]
+    ax_null.plot(t, null[:, 0], color="k", label="$v_0$ (output point, ds/dt per b)")
+    for i in range(n):
+        ax_null.plot(t, null[:, i + 1], label=f"$v_{i + 1}$ (active joint {i + 1})")
+    ax_null.axhline(0.0, color="k", lw=0.5)
+    ax_null.set_ylabel("null-space vector n(q)")
+    ax_null.set_xlabel("time [s]")
+    ax_null.legend(loc="upper right", fontsize=8, ncol=n + 1)
+    _mark_events(ax_null, result)
+
+    trace = result["x"]
+    first = None
+    for j, event in enumerate(snapshots):
+        ax = fig.add_subplot(grid[3, j], sharex=first, sharey=first)
+        first = first or ax
+        if trace.shape[1] >= 2:
+            ax.plot(trace[:, 0], trace[:, 1], color="0.8", lw=1)
+        for line in mechanism.link_polylines(event.x, event.theta_a):
+            ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
+        ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
+        ax.set_aspect("equal")
+        ax.set_title(f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s", fontsize=8, color=KIND_COLORS[event.kind.value])
+        ax.tick_params(labelsize=6)
+    if not snapshots:
+        ax = fig.add_subplot(grid[3, 0])
+        ax.text(0.5, 0.5, "no singularity events", ha="center", va="center")
+        ax.set_axis_off()
+
+    fig.suptitle(title or "SC trajectory", fontsize=11)
+    file = FilePath(file)
+    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    tmp.replace(file)
+    return file

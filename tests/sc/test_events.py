@@ -1,0 +1,127 @@
+"""Singularity events: location and classification on the paper's five-bar cases."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import scpm
+from scpm.cli import bundled_scenario
+from scpm.io.scenario import load_scenario, run_scenario, start_state
+from scpm.sc.events import _DenseOutput
+
+BOUNDARY = np.sqrt(3.0) - 1.0
+
+
+@pytest.fixture(scope="module")
+def demo_run():
+    scenario = load_scenario(bundled_scenario("demo"))
+    return scenario, run_scenario(scenario)
+
+
+def _of_kind(result, kind):
+    return [e for e in result.events if e.kind.value == kind]
+
+
+def test_dual_self_motion_at_coincident_elbows(demo_run):
+    _, result = demo_run
+    dual = _of_kind(result, "dual_self_motion")
+    assert dual, "the demo motion must pass the coincident-elbow configuration"
+    for event in dual:
+        assert np.linalg.norm(event.x - np.array([0.0, 1.0])) <= 1e-6
+        dx = np.linalg.norm(event.dx)
+        assert dx > 0.1
+        assert np.linalg.norm(event.dtheta_a) <= 1e-6 * dx
+        # both elbows at the origin: theta = (pi, 0) modulo 2 pi
+        np.testing.assert_allclose(np.cos(event.theta_a), [-1.0, 1.0], atol=1e-9)
+
+
+def test_trivial_self_motions_at_workspace_boundary_reverse_the_output(demo_run):
+    _, result = demo_run
+    trivial = _of_kind(result, "trivial_self_motion")
+    assert len(trivial) >= 4
+    ds = result["null_vector"][:, 0] * result["b"]
+    for event in trivial:
+        assert abs(abs(event.x[0]) - BOUNDARY) <= 1e-6
+        assert event.x[1] == pytest.approx(1.0)
+        k = int(round(event.t / 0.01))
+        if 2 <= k < len(result.t) - 3:
+            assert np.sign(ds[k - 2]) != np.sign(ds[k + 3]), "the output must reverse along the path"
+        # exactly one nonzero element of n: the stretched leg's joint moves
+        assert event.null_vector[0] == pytest.approx(0.0, abs=1e-9)
+        assert np.count_nonzero(np.abs(event.null_vector[1:]) > 1e-6) == 1
+
+
+def test_collinear_rods_are_a_masked_dk_singularity(demo_run):
+    _, result = demo_run
+    masked = _of_kind(result, "dk_masked")
+    assert masked
+    for event in masked:
+        assert abs(event.dk_measure) <= 1e-6
+        np.testing.assert_allclose(event.x, [0.0, 1.0], atol=1e-6)
+        assert np.linalg.norm(event.dtheta_a) > 0.1
+
+
+def test_events_located_to_1e9_seconds(demo_run):
+    scenario, result = demo_run
+    dense = _DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
+    crossings = [e for e in result.events if e.contact == "crossing" and e.source == "ik"]
+    assert crossings
+    times = np.array([e.t for e in crossings])
+    before = dense.describe(times - 1e-9)["values"][:, 1]
+    after = dense.describe(times + 1e-9)["values"][:, 1]
+    assert np.all(np.sign(before) != np.sign(after))
+
+
+def test_event_times_converge_with_the_step(demo_run):
+    scenario, result = demo_run
+    fine = scpm.simulate(scenario.mechanism, scenario.path, scenario.law, scenario.q0, duration=3.0, step=0.0025)
+    coarse = [e for e in result.events if e.t < 2.9]
+    fine_events = [e for e in fine.events if e.t < 2.9]
+    assert [e.kind for e in coarse] == [e.kind for e in fine_events]
+    gap = max(abs(a.t - b.t) for a, b in zip(coarse, fine_events))
+    assert gap < 1e-6  # RK4's global error at 0.01 s, not the locator's
+
+
+@pytest.fixture(scope="module")
+def vertical_line():
+    mech = scpm.FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.12, 1.12))
+    path = scpm.LinePath.create([0.0, 0.0], [0.0, 1.0])
+    q0 = start_state(mech, path, -0.5, working_mode=[1, -1])
+    return mech, path, scpm.NaturalMotion.create(1.0), q0
+
+
+def test_symmetric_vertical_line_stops_at_stationary_point(vertical_line):
+    mech, path, law, q0 = vertical_line
+    result = scpm.simulate(mech, path, law, q0, duration=10.0)
+    assert result.status == scpm.Status.STATIONARY_POINT
+    last = result.events[-1]
+    assert last.kind.value == "stationary_point"
+    assert last.t == pytest.approx(result.t[-1])
+    # both legs stretched out at once: the output on the boundary of the workspace
+    assert np.linalg.norm(last.x - mech.base_points()[0]) == pytest.approx(2.12, abs=1e-5)
+    assert np.linalg.norm(last.x - mech.base_points()[1]) == pytest.approx(2.12, abs=1e-5)
+    assert np.linalg.norm(last.null_vector) < 1e-5
+    assert result.t[-1] < 5.0
+
+
+def test_going_on_past_the_stationary_point_leaves_it(vertical_line):
+    mech, path, law, q0 = vertical_line
+    stopped = scpm.simulate(mech, path, law, q0, duration=10.0)
+    went_on = scpm.simulate(mech, path, law, q0, duration=10.0, stop_at_stationary=False)
+    assert went_on.status == scpm.Status.COMPLETED
+    assert len(went_on.t) == 1001
+    x_stop = stopped["x"][-1]
+    later = np.linalg.norm(went_on["x"] - x_stop, axis=1)[len(stopped.t) :]
+    assert later.max() > 0.5, "round-off breaks the symmetry and the discrete motion leaves again"
+
+
+def test_dual_self_motion_on_vertical_line_is_a_crossing(vertical_line):
+    mech, path, law, q0 = vertical_line
+    result = scpm.simulate(mech, path, law, q0, duration=10.0)
+    dual = _of_kind(result, "dual_self_motion")
+    assert len(dual) == 1
+    assert dual[0].contact == "crossing"
+    assert np.linalg.norm(dual[0].dtheta_a) <= 1e-6 * np.linalg.norm(dual[0].dx)
+    # x' lies in Ker D_x f (Proposition 2)
+    d_x_f = np.asarray(scpm.sc.nullspace.output_jacobian(mech, jnp.asarray(dual[0].x), jnp.asarray(dual[0].theta_a)))
+    assert np.linalg.norm(d_x_f @ dual[0].dx) <= 1e-6 * np.linalg.norm(d_x_f) * np.linalg.norm(dual[0].dx)
