@@ -72,12 +72,14 @@ class LinePath(Path):
                 f"path.direction: expected {point.shape[0]} values like path.point, "
                 f"got shape {tuple(direction.shape)}"
             )
-        if not (bool(jnp.all(jnp.isfinite(point))) and bool(jnp.all(jnp.isfinite(direction)))):
-            raise ValueError("path.point: values must be finite numbers")
-        norm = jnp.linalg.norm(direction)
-        if not float(norm) > 1e-12:
+        for name, value in (("point", point), ("direction", direction)):
+            if not bool(jnp.all(jnp.isfinite(value))):
+                raise ValueError(f"path.{name}: values must be finite numbers, got {value.tolist()}")
+        largest = jnp.max(jnp.abs(direction))
+        if not float(largest) > 0.0:
             raise ValueError("path.direction: must be a non-zero vector")
-        return cls(point0=point, direction=direction / norm)
+        direction = direction / largest  # scale first: the norm of a huge vector overflows
+        return cls(point0=point, direction=direction / jnp.linalg.norm(direction))
 
     @property
     def dim(self) -> int:

@@ -19,6 +19,7 @@ import numpy as np
 from jax import Array
 
 from scpm._pytree import pytree_dataclass
+from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
 from scpm.mechanisms.base import Mechanism, check_positive_lengths
 
 
@@ -50,6 +51,7 @@ class FiveBar(Mechanism):
     m: Array
 
     n: ClassVar[int] = 2
+    k: ClassVar[int] = 2
     n_p: ClassVar[int] = 2
     kind: ClassVar[str] = "five_bar"
     parameter_names: ClassVar[tuple[str, ...]] = ("a", "l", "m")
@@ -88,7 +90,9 @@ class FiveBar(Mechanism):
     def _leg_geometry(self, x: Array) -> tuple[Array, Array, Array]:
         d = x[None, :] - self.base_points()
         r2 = jnp.sum(d**2, axis=-1)
-        r = jnp.sqrt(r2)
+        # At x = A_i (reachable only when l_i = m_i, with any theta_i) the law of cosines
+        # divides by zero; a tiny floor keeps it finite and gives alpha = pi / 2 there.
+        r = jnp.maximum(jnp.sqrt(r2), jnp.finfo(x.dtype).tiny ** 0.25)
         cos_alpha = (self.l**2 + r2 - self.m**2) / (2.0 * self.l * r)
         return d, r, cos_alpha
 
@@ -136,6 +140,88 @@ class FiveBar(Mechanism):
         unit = e / dist
         normal = jnp.stack([-unit[1], unit[0]])
         return b[0] + along * unit + assembly_mode * across * normal
+
+    # -- sub-chains, for the dynamics (section 4) --------------------------------
+    def sub_chain_closure(self, i: int, x: Array, phi_i: Array) -> Array:
+        """[f_i, rod direction condition]: the rod from B_i points along theta_a + theta_p.
+
+        The second row, (cos psi, sin psi) x (x - B_i) with psi = theta_ai + theta_pi,
+        vanishes when the output lies on the rod's line; J_pp = -m_i there.
+        """
+        theta_a, theta_p = phi_i[0], phi_i[1]
+        base = self.base_points()[i]
+        elbow = base + self.l[i] * jnp.stack([jnp.cos(theta_a), jnp.sin(theta_a)])
+        rod = x - elbow
+        psi = theta_a + theta_p
+        along = jnp.stack([jnp.cos(psi), jnp.sin(psi)])
+        return jnp.stack([jnp.sum(rod**2) - self.m[i] ** 2, _cross(along, rod)])
+
+    def sub_chain_output(self, i: int, phi_i: Array) -> Array:
+        """Output point reached through leg i: B_i + m_i (cos psi, sin psi)."""
+        origins, angles = self.link_frames(i, phi_i)
+        return origins[1] + self.m[i] * jnp.stack([jnp.cos(angles[1]), jnp.sin(angles[1])])
+
+    def link_frames(self, i: int, phi_i: Array) -> tuple[Array, Array]:
+        """Arm frame at A_i and rod frame at B_i, x axes along the links: origins (2, 2), angles (2,)."""
+        base = self.base_points()[i]
+        elbow = base + self.l[i] * jnp.stack([jnp.cos(phi_i[0]), jnp.sin(phi_i[0])])
+        return jnp.stack([base, elbow]), jnp.stack([phi_i[0], phi_i[0] + phi_i[1]])
+
+    def output_frame(self, x: Array) -> tuple[Array, Array]:
+        """The output is a point: position x, no rotation."""
+        return x, jnp.zeros((), dtype=x.dtype)
+
+    def dynamic_parameters(
+        self,
+        *,
+        output_mass: float = 1.0,
+        elbow_masses=(0.01, 0.01),
+        gravity=(0.0, 0.0),
+        arm_masses=(0.0, 0.0),
+        arm_inertias=(0.0, 0.0),
+        rod_masses=(0.0, 0.0),
+        rod_inertias=(0.0, 0.0),
+        distribute_output: bool = True,
+    ) -> DynamicParameters:
+        """Dynamic parameters; the defaults are the paper's (section 5.1).
+
+        Parameters
+        ----------
+        output_mass : float
+            Point mass at the output point [kg].
+        elbow_masses : pair of float
+            Point masses at the elbows (passive joints) [kg].
+        gravity : pair of float
+            [m/s^2]; the paper's linkage lies in a horizontal plane, (0, 0).
+        arm_masses, arm_inertias, rod_masses, rod_inertias : pairs of float
+            Rigid links, uniform: centre of mass at mid-length, inertia about it
+            [kg, kg m^2].
+        distribute_output : bool
+            Split the output mass between the legs, eq. (16) (the paper's choice).
+        """
+        elbow = check_masses("dynamics.elbow_masses", elbow_masses, 2)
+        arm, arm_i = check_masses("dynamics.arm_masses", arm_masses, 2), check_masses("dynamics.arm_inertias", arm_inertias, 2)
+        rod, rod_i = check_masses("dynamics.rod_masses", rod_masses, 2), check_masses("dynamics.rod_inertias", rod_inertias, 2)
+        out = check_masses("dynamics.output_mass", output_mass)
+        g = jnp.asarray(gravity, dtype=float)
+        if g.shape != (2,) or not bool(jnp.all(jnp.isfinite(g))):
+            raise ValueError(f"dynamics.gravity: expected 2 finite numbers [m/s^2], got {list(gravity)}")
+        zero = jnp.zeros(2)
+        chains = ChainBodies(
+            mass=jnp.stack([elbow, arm, rod], axis=1),
+            offset=jnp.stack(
+                [
+                    jnp.stack([self.l, zero], axis=1),
+                    jnp.stack([0.5 * self.l, zero], axis=1),
+                    jnp.stack([0.5 * self.m, zero], axis=1),
+                ],
+                axis=1,
+            ),
+            inertia=jnp.stack([zero, arm_i, rod_i], axis=1),
+            link=(0, 0, 1),
+        )
+        output = OutputBody(mass=out, offset=jnp.zeros(2), inertia=jnp.zeros(()))
+        return DynamicParameters(chains=chains, output=output, gravity=g, distribute_output=distribute_output)
 
     def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
         base = np.asarray(self.base_points())

@@ -61,8 +61,9 @@ class SpeedLaw(TimeLaw):
     """Desired path speed, reduced so that no active joint exceeds a velocity limit.
 
     |b| = 1 / softmax(|g'| |v0| / speed, |v_i| / max_joint_speed, 1 / b_max), where
-    softmax is a p-norm (p = 8): smooth, so RK4 keeps its order, and within 9 % of the
-    true maximum. Each term is a ratio to a positive constant, so nothing divides by
+    softmax is a p-norm (p = 8): smooth, so RK4 keeps its order, and at most k^(1/8)
+    times the true maximum when k terms tie (9 % for two, 19 % for the four of a
+    five-bar), so the speed can fall that far below ``speed`` where terms compete. Each term is a ratio to a positive constant, so nothing divides by
     zero; the 1 / b_max term bounds b at stationary points, where n vanishes.
 
     Parameters

@@ -1,0 +1,1 @@
+"""Dynamics under the SC parameterization: passive joints, equation of motion, torques."""

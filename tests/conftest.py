@@ -1,0 +1,32 @@
+"""Shared fixtures: the mechanisms, a seeded RNG and the standard line path."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import scpm  # noqa: F401  (enables float64 before any array is built)
+from scpm import FiveBar, LinePath
+
+
+@pytest.fixture
+def five_bar() -> FiveBar:
+    """The symmetric five-bar of the paper's first example: a = l = m = 1 m."""
+    return FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0))
+
+
+@pytest.fixture
+def five_bar_asym() -> FiveBar:
+    """A five-bar with every pair of lengths different, to catch swapped legs."""
+    return FiveBar.create(a=(1.0, 0.8), l=(1.1, 0.9), m=(1.2, 1.0))
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20240517)
+
+
+@pytest.fixture
+def line_path() -> LinePath:
+    """The horizontal line y = 1, s = x-coordinate."""
+    return LinePath.create([0.0, 1.0], [1.0, 0.0])

@@ -1,0 +1,265 @@
+"""The planar five-bar: kinematics, parameter checks and its automatic Jacobians.
+
+Reference quantities are computed independently with numpy from the geometry stated
+in the module docstring: A1 = (+a1, 0), A2 = (-a2, 0), B_i = A_i + l_i (cos, sin)(theta_i),
+|x - B_i| = m_i.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpy.testing as npt
+import pytest
+
+from scpm import FiveBar
+from scpm.sc.nullspace import augmented_jacobian, closure, output_jacobian
+
+MECHANISMS = ["five_bar", "five_bar_asym"]
+WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=2)]
+
+
+# -- independent numpy geometry ---------------------------------------------------
+def np_lengths(mech):
+    return np.asarray(mech.a), np.asarray(mech.l), np.asarray(mech.m)
+
+
+def np_base(mech):
+    a, _, _ = np_lengths(mech)
+    return np.array([[a[0], 0.0], [-a[1], 0.0]])
+
+
+def np_elbows(mech, theta):
+    _, l, _ = np_lengths(mech)
+    theta = np.asarray(theta)
+    return np_base(mech) + l[:, None] * np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+
+
+def np_leg_distances(mech, x):
+    return np.linalg.norm(np.asarray(x)[None, :] - np_base(mech), axis=-1)
+
+
+def random_reachable_points(mech, rng, count, margin=0.05):
+    """Points x strictly inside both annuli |l_i - m_i| + margin < |x - A_i| < l_i + m_i - margin."""
+    _, l, m = np_lengths(mech)
+    points = []
+    while len(points) < count:
+        x = rng.uniform(-2.5, 2.5, size=2)
+        r = np_leg_distances(mech, x)
+        if np.all(r > np.abs(l - m) + margin) and np.all(r < l + m - margin):
+            points.append(x)
+    return np.array(points)
+
+
+def wrap(angle):
+    """Angle wrapped to (-pi, pi]."""
+    return np.angle(np.exp(1j * np.asarray(angle)))
+
+
+# -- compiled once for both mechanisms (a FiveBar is a pytree of length arrays) ------
+_IK = jax.jit(jax.vmap(lambda mech, x, wm: mech.inverse_kinematics(x, wm), in_axes=(None, 0, 0)))
+_CONSTRAINT = jax.jit(jax.vmap(lambda mech, x, th: mech.constraint(x, th), in_axes=(None, 0, 0)))
+_WORKING_MODE = jax.jit(jax.vmap(lambda mech, x, th: mech.working_mode(x, th), in_axes=(None, 0, 0)))
+_PASSIVE = jax.jit(jax.vmap(lambda mech, x, th: mech.passive_joints(x, th), in_axes=(None, 0, 0)))
+_REACH = jax.jit(jax.vmap(lambda mech, x: mech.reach_margin(x), in_axes=(None, 0)))
+_DK = jax.jit(jax.vmap(lambda mech, th, mode: mech.direct_kinematics(th, mode), in_axes=(None, 0, None)))
+
+
+def ik(mech, xs, wm):
+    xs = np.atleast_2d(xs)
+    return np.asarray(_IK(mech, jnp.asarray(xs), jnp.asarray(np.broadcast_to(wm, xs.shape))))
+
+
+@pytest.fixture(params=MECHANISMS)
+def mech(request):
+    return request.getfixturevalue(request.param)
+
+
+# -- inverse kinematics -------------------------------------------------------------
+@pytest.mark.parametrize("wm", WORKING_MODES, ids=lambda w: f"wm{int(w[0]):+d}{int(w[1]):+d}")
+def test_inverse_kinematics_satisfies_constraint(mech, rng, wm):
+    xs = random_reachable_points(mech, rng, 200)
+    thetas = ik(mech, xs, wm)
+    f = _CONSTRAINT(mech, jnp.asarray(xs), jnp.asarray(thetas))
+    assert np.max(np.abs(np.asarray(f))) < 1e-12
+    # Independently: the rods have their lengths.
+    _, _, m = np_lengths(mech)
+    for x, theta in zip(xs, thetas):
+        npt.assert_allclose(np.linalg.norm(x[None, :] - np_elbows(mech, theta), axis=-1), m, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("wm", WORKING_MODES, ids=lambda w: f"wm{int(w[0]):+d}{int(w[1]):+d}")
+def test_working_mode_of_inverse_kinematics(mech, rng, wm):
+    xs = random_reachable_points(mech, rng, 200)
+    thetas = ik(mech, xs, wm)
+    modes = np.asarray(_WORKING_MODE(mech, jnp.asarray(xs), jnp.asarray(thetas)))
+    npt.assert_array_equal(modes, np.broadcast_to(wm, modes.shape))
+    # The documented convention, checked in numpy: +1 <=> elbow counter-clockwise of A_i -> x.
+    base = np_base(mech)
+    for x, theta in zip(xs, thetas):
+        arm = np_elbows(mech, theta) - base
+        to_x = x[None, :] - base
+        cross = to_x[:, 0] * arm[:, 1] - to_x[:, 1] * arm[:, 0]
+        npt.assert_array_equal(np.sign(cross), wm)
+
+
+def test_two_working_modes_give_distinct_solutions(mech, rng):
+    xs = random_reachable_points(mech, rng, 50)
+    up = ik(mech, xs, np.ones(2))
+    down = ik(mech, xs, -np.ones(2))
+    assert np.min(np.abs(wrap(np.asarray(up) - np.asarray(down)))) > 1e-3
+
+
+# -- direct kinematics ----------------------------------------------------------------
+@pytest.mark.parametrize("wm", WORKING_MODES, ids=lambda w: f"wm{int(w[0]):+d}{int(w[1]):+d}")
+def test_direct_kinematics_recovers_output(mech, rng, wm):
+    xs = random_reachable_points(mech, rng, 100)
+    thetas = ik(mech, xs, wm)
+    plus = np.asarray(_DK(mech, jnp.asarray(thetas), 1))
+    minus = np.asarray(_DK(mech, jnp.asarray(thetas), -1))
+    # Skip near DK singularities (x almost on the line B1 B2, or coincident elbows).
+    b = np.stack([np_elbows(mech, th) for th in thetas])
+    e = b[:, 1] - b[:, 0]
+    rel = xs - b[:, 0]
+    sin_angle = (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]) / (
+        np.linalg.norm(e, axis=1) * np.linalg.norm(rel, axis=1) + 1e-300
+    )
+    keep = (np.linalg.norm(e, axis=1) > 1e-2) & (np.abs(sin_angle) > 0.05)
+    assert keep.sum() > 50
+    err_plus = np.linalg.norm(plus - xs, axis=1)[keep]
+    err_minus = np.linalg.norm(minus - xs, axis=1)[keep]
+    # One assembly mode recovers x, the other is a different point.
+    npt.assert_array_less(np.minimum(err_plus, err_minus), 1e-9)
+    npt.assert_array_less(1e-6, np.maximum(err_plus, err_minus))
+    # The documented convention: +1 <=> x counter-clockwise of the line from B1 to B2.
+    npt.assert_array_equal(err_plus < err_minus, sin_angle[keep] > 0)
+
+
+def test_direct_kinematics_nan_when_rods_cannot_meet(five_bar):
+    # Arms pointing outwards: B1 = (2, 0), B2 = (-2, 0), 4 m apart > m1 + m2 = 2 m.
+    x = _DK(five_bar, jnp.array([[0.0, np.pi]]), 1)
+    assert np.all(np.isnan(np.asarray(x)))
+
+
+# -- reach ----------------------------------------------------------------------------
+def test_reach_margin_sign(mech, rng):
+    _, l, m = np_lengths(mech)
+    xs = rng.uniform(-3.5, 3.5, size=(2000, 2))
+    margins = np.asarray(_REACH(mech, jnp.asarray(xs)))
+    r = np.stack([np_leg_distances(mech, x) for x in xs])
+    inside = (r > np.abs(l - m) + 1e-6) & (r < l + m - 1e-6)
+    outside = (r < np.abs(l - m) - 1e-6) | (r > l + m + 1e-6)
+    assert inside.any() and outside.any()
+    assert np.all(margins[inside] > 0)
+    assert np.all(margins[outside] < 0)
+
+
+def test_reach_margin_negative_far_outside_and_inside_hole(five_bar_asym):
+    mech = five_bar_asym
+    # Far away: beyond l + m of both legs.
+    assert np.all(np.asarray(_REACH(mech, jnp.array([[10.0, 3.0]]))) < 0)
+    # Inside the hole of leg 1's annulus: |x - A1| = 0.05 < |l1 - m1| = 0.1.
+    margin = np.asarray(_REACH(mech, jnp.array([[1.0 + 0.05, 0.0]])))[0]
+    assert margin[0] < 0
+    # Exactly on the outer boundary of leg 2 (r = l2 + m2 = 1.9): zero margin.
+    margin = np.asarray(_REACH(mech, jnp.array([[-0.8, 1.9]])))[0]
+    assert margin[1] == pytest.approx(0.0, abs=1e-12)
+
+
+# -- passive joints -------------------------------------------------------------------
+def test_passive_joints_are_rod_minus_arm_angle(mech, rng):
+    _, _, m = np_lengths(mech)
+    xs = random_reachable_points(mech, rng, 100)
+    modes = np.array([WORKING_MODES[i % 4] for i in range(len(xs))])
+    thetas = ik(mech, xs, modes)
+    theta_ps = np.asarray(_PASSIVE(mech, jnp.asarray(xs), jnp.asarray(thetas)))
+    assert theta_ps.shape == (len(xs), FiveBar.n_p)
+    assert np.all(theta_ps > -np.pi) and np.all(theta_ps <= np.pi)
+    for x, theta, theta_p in zip(xs, thetas, theta_ps):
+        rod = x[None, :] - np_elbows(mech, theta)
+        expected = wrap(np.arctan2(rod[:, 1], rod[:, 0]) - theta)
+        npt.assert_allclose(wrap(theta_p - expected), 0.0, atol=1e-12)
+        # Rebuild the output point from the joint chain: T = B_i + m_i (cos, sin)(theta_i + theta_p_i).
+        total = theta + theta_p
+        rebuilt = np_elbows(mech, theta) + m[:, None] * np.stack([np.cos(total), np.sin(total)], axis=-1)
+        npt.assert_allclose(rebuilt, np.stack([x, x]), atol=1e-12)
+
+
+# -- parameter checks -----------------------------------------------------------------
+@pytest.mark.parametrize("field", ["a", "l", "m"])
+@pytest.mark.parametrize(
+    "bad",
+    [(-1.0, 1.0), (1.0, -0.5), (0.0, 1.0), (1.0, 0.0), (np.nan, 1.0), (1.0, np.inf), (1.0, 1.0, 1.0), (1.0,), 1.0],
+    ids=["neg0", "neg1", "zero0", "zero1", "nan", "inf", "three", "one", "scalar"],
+)
+def test_validate_names_the_field(field, bad):
+    with pytest.raises(ValueError, match=rf"^{field}:"):
+        FiveBar.create(**{field: bad})
+
+
+def test_validate_direct_construction():
+    mech = FiveBar(a=jnp.array([1.0, 1.0]), l=jnp.array([1.0, -1.0]), m=jnp.array([1.0, 1.0]))
+    with pytest.raises(ValueError, match=r"^l:"):
+        mech.validate()
+    FiveBar.create(a=(0.3, 2.0), l=(1e-3, 5.0), m=(7.0, 0.1)).validate()  # valid: no error
+
+
+# -- automatic Jacobians against finite differences -----------------------------------
+_CLOSURE = jax.jit(closure)
+_AUG_JAC = jax.jit(augmented_jacobian)
+_OUT_JAC = jax.jit(output_jacobian)
+
+
+def central_jacobian(fn, u, h=1e-5):
+    u = np.asarray(u, dtype=float)
+    cols = []
+    for k in range(u.size):
+        e = np.zeros_like(u)
+        e[k] = h
+        cols.append((np.asarray(fn(u + e)) - np.asarray(fn(u - e))) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def test_augmented_jacobian_matches_finite_differences(mech, line_path, rng):
+    h_fn = lambda q: _CLOSURE(mech, line_path, jnp.asarray(q))  # noqa: E731
+    jac_fn = lambda q: _AUG_JAC(mech, line_path, q)  # noqa: E731
+    for _ in range(30):
+        q = np.concatenate([rng.uniform(-2, 2, 1), rng.uniform(-np.pi, np.pi, 2)])
+        jac = np.asarray(jac_fn(jnp.asarray(q)))
+        assert jac.shape == (2, 3)
+        fd = central_jacobian(h_fn, q)
+        assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
+        # D_theta f (columns 1..n) is diagonal: exactly, since f_i depends on theta_i only.
+        d_theta = jac[:, 1:]
+        assert d_theta[0, 1] == 0.0 and d_theta[1, 0] == 0.0
+        npt.assert_allclose(fd[0, 2], 0.0, atol=1e-9)
+        npt.assert_allclose(fd[1, 1], 0.0, atol=1e-9)
+
+
+def test_output_jacobian_matches_finite_differences_and_geometry(mech, rng):
+    jac_fn = lambda x, th: _OUT_JAC(mech, x, th)  # noqa: E731
+    f_fn = lambda x, th: _CONSTRAINT(mech, x[None], th[None])[0]  # noqa: E731
+    for _ in range(30):
+        x = rng.uniform(-2, 2, 2)
+        theta = rng.uniform(-np.pi, np.pi, 2)
+        jac = np.asarray(jac_fn(jnp.asarray(x), jnp.asarray(theta)))
+        fd = central_jacobian(lambda u: f_fn(jnp.asarray(u), jnp.asarray(theta)), x)
+        assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
+        # Analytically, row i of D_x f is 2 (x - B_i)^T.
+        npt.assert_allclose(jac, 2.0 * (x[None, :] - np_elbows(mech, theta)), rtol=1e-13, atol=1e-13)
+
+
+# With l_i = m_i the base joint A_i itself is reachable (every theta_i puts the elbow at
+# distance m_i from x = A_i): reach_margin must say so and the IK must stay finite,
+# although the law of cosines divides by |x - A_i| = 0 there.
+def test_base_joint_is_reachable_when_arm_equals_rod(five_bar):
+    x = jnp.array([[1.0, 0.0]])  # A1 of the symmetric five-bar
+    assert np.max(np.abs(np.asarray(_CONSTRAINT(five_bar, x, jnp.array([[0.3, 0.0]])))[0, 0])) < 1e-15
+    margin = np.asarray(_REACH(five_bar, x))[0]
+    assert margin[0] >= 0
+    theta = ik(five_bar, np.asarray(x), np.array([1.0, 1.0]))
+    assert np.all(np.isfinite(theta))
+    assert abs(float(np.asarray(_CONSTRAINT(five_bar, x, jnp.asarray(theta)))[0, 0])) < 1e-12
