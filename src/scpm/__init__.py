@@ -9,9 +9,22 @@ enables JAX's 64-bit mode (``jax_enable_x64``): every computation runs in float6
 because singularity analysis compares quantities that vanish to many digits.
 
 Arrays along a trajectory are time-major: shape ``(n_samples, ...)``.
+
+Importing scpm also raises XLA:CPU's small-while-loop threshold in ``XLA_FLAGS`` (unless
+the variable already sets it), so that compiled integration loops run natively.
 """
 
-import jax as _jax
+import os as _os
+
+# XLA:CPU compiles a while loop into one native function only when an iteration touches
+# fewer bytes than this threshold (1 KiB by default); the SC integration loop needs more.
+# Natively compiled, the RK4 loop runs ~10x faster (benchmarks/sc_rk4_vs_c.py). The flag
+# is read when the backend starts, so it must be set before the first computation.
+_SMALL_LOOP_FLAG = "--xla_backend_extra_options=xla_cpu_small_while_loop_byte_threshold=1048576"
+if "xla_cpu_small_while_loop_byte_threshold" not in _os.environ.get("XLA_FLAGS", ""):
+    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + " " + _SMALL_LOOP_FLAG).strip()
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

@@ -13,7 +13,7 @@ import numpy.testing as npt
 import pytest
 
 from scpm import CustomPath, EventKind, NaturalMotion, SpeedLaw, Status, simulate
-from scpm.sc.integrate import integrate, project_to_closure, sample_trajectory, velocity
+from scpm.sc.integrator import integrate, project_to_closure, sample_trajectory, velocity
 from scpm.sc.nullspace import closure, null_vector
 
 S0 = -0.7

@@ -38,7 +38,7 @@ import numpy as np
 
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
-from scpm.sc.integrate import project_to_closure, rk4_step, velocity
+from scpm.sc.integrator import project_to_closure, rk4_step, velocity
 from scpm.sc.nullspace import augmented_jacobian, dk_measure, null_vector_from_jacobian, output_jacobian, row_scale
 from scpm.sc.timelaw import TimeLaw
 

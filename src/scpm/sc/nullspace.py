@@ -25,27 +25,37 @@ def augmented_jacobian(mech: Mechanism, path: Path, q: Array) -> Array:
     return jax.jacfwd(lambda u: closure(mech, path, u))(q)
 
 
+def closure_and_jacobian(mech: Mechanism, path: Path, q: Array) -> tuple[Array, Array]:
+    """(D_q h, h) from one forward-mode pass, sharing the trigonometry; shapes (n, n+1), (n,)."""
+    value = lambda u: (closure(mech, path, u),) * 2  # noqa: E731
+    return jax.jacfwd(value, has_aux=True)(q)
+
+
 def output_jacobian(mech: Mechanism, q_x: Array, theta_a: Array) -> Array:
     """D_x f at (x, theta_a), shape (n, n): singular at DK singularities."""
     return jax.jacfwd(mech.constraint, argnums=0)(q_x, theta_a)
 
 
-def _products_without_each(values: Array) -> Array:
-    """prod_{k != i} values[k] for each i, without division (safe where values[i] = 0)."""
-    ones = jnp.ones((1,), dtype=values.dtype)
-    before = jnp.cumprod(jnp.concatenate([ones, values[:-1]]))
-    after = jnp.cumprod(jnp.concatenate([ones, values[::-1][:-1]]))[::-1]
-    return before * after
-
-
 def null_vector_from_jacobian(d_q_h: Array) -> Array:
     """Eq. (10) from D_q h, whose columns 1..n must form a diagonal D_theta f.
 
-    v0 = prod_k j_aak and v_i = -j_si prod_{k != i} j_aak; shape (n+1,).
+    v0 = prod_k j_aak and v_i = -j_si prod_{k != i} j_aak; shape (n+1,). The products
+    are written out over the static n, without division, so they hold where some
+    j_aak = 0 and fuse into plain arithmetic inside compiled loops.
     """
-    j_s = d_q_h[:, 0]
-    j_aa = jnp.diagonal(d_q_h[:, 1:])
-    return jnp.concatenate([jnp.prod(j_aa)[None], -j_s * _products_without_each(j_aa)])
+    n = d_q_h.shape[0]
+    j_s = [d_q_h[i, 0] for i in range(n)]
+    j_aa = [d_q_h[i, i + 1] for i in range(n)]
+
+    def product(values):
+        out = jnp.ones((), dtype=d_q_h.dtype)
+        for v in values:
+            out = out * v
+        return out
+
+    v0 = product(j_aa)
+    v = [-j_s[i] * product(j_aa[:i] + j_aa[i + 1 :]) for i in range(n)]
+    return jnp.stack([v0, *v])
 
 
 def null_vector(mech: Mechanism, path: Path, q: Array) -> Array:

@@ -10,7 +10,7 @@ import numpy as np
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.events import EventOptions, find_events
-from scpm.sc.integrate import STATUS_MESSAGES, SimulationResult, Status, integrate, sample_trajectory
+from scpm.sc.integrator import STATUS_MESSAGES, SimulationResult, Status, integrate, sample_trajectory
 from scpm.sc.timelaw import TimeLaw
 
 
