@@ -12,7 +12,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from scpm.sc.integrate import SimulationResult
+from scpm.sc.integrator import SimulationResult
 
 #: Arrays of trajectory.npz besides ``t``, in CSV column order.
 TRAJECTORY_FIELDS = (

@@ -42,7 +42,7 @@ import numpy as np
 from scpm.mechanisms import MECHANISMS, Mechanism
 from scpm.paths import PATHS, Path
 from scpm.sc.events import EventOptions
-from scpm.sc.integrate import SimulationResult
+from scpm.sc.integrator import SimulationResult
 from scpm.sc.simulate import simulate
 from scpm.sc.timelaw import NaturalMotion, SpeedLaw, TimeLaw
 

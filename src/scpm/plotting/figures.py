@@ -17,7 +17,7 @@ import numpy as np  # noqa: E402
 
 from scpm.mechanisms.base import Mechanism  # noqa: E402
 from scpm.paths import Path  # noqa: E402
-from scpm.sc.integrate import SimulationResult  # noqa: E402
+from scpm.sc.integrator import SimulationResult  # noqa: E402
 
 KIND_COLORS = {
     "trivial_self_motion": "tab:green",
