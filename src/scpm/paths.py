@@ -12,6 +12,7 @@ from typing import Any, ClassVar
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from scpm._pytree import pytree_dataclass, static_field
@@ -63,8 +64,8 @@ class LinePath(Path):
 
     @classmethod
     def create(cls, point, direction) -> "LinePath":
-        point = jnp.asarray(point, dtype=float)
-        direction = jnp.asarray(direction, dtype=float)
+        point = np.asarray(point, dtype=float)  # NumPy: no compiled dispatch for a check
+        direction = np.asarray(direction, dtype=float)
         if point.ndim != 1:
             raise ValueError(f"path.point: expected a vector, got shape {tuple(point.shape)}")
         if direction.shape != point.shape:
@@ -73,13 +74,13 @@ class LinePath(Path):
                 f"got shape {tuple(direction.shape)}"
             )
         for name, value in (("point", point), ("direction", direction)):
-            if not bool(jnp.all(jnp.isfinite(value))):
+            if not np.all(np.isfinite(value)):
                 raise ValueError(f"path.{name}: values must be finite numbers, got {value.tolist()}")
-        largest = jnp.max(jnp.abs(direction))
-        if not float(largest) > 0.0:
+        largest = np.max(np.abs(direction))
+        if not largest > 0.0:
             raise ValueError("path.direction: must be a non-zero vector")
         direction = direction / largest  # scale first: the norm of a huge vector overflows
-        return cls(point0=point, direction=direction / jnp.linalg.norm(direction))
+        return cls(point0=jnp.asarray(point), direction=jnp.asarray(direction / np.linalg.norm(direction)))
 
     @property
     def dim(self) -> int:

@@ -16,7 +16,7 @@ from __future__ import annotations
 import abc
 from typing import ClassVar
 
-import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 
@@ -105,10 +105,10 @@ class Mechanism(abc.ABC):
 
 def check_positive_lengths(name: str, values: Array, count: int) -> None:
     """Shared parameter check: ``count`` finite, strictly positive lengths."""
-    arr = jnp.asarray(values)
+    arr = np.asarray(values, dtype=float)  # NumPy: no compiled dispatch for a check
     if arr.shape != (count,):
         raise ValueError(f"{name}: expected {count} values, got shape {tuple(arr.shape)}")
-    if not bool(jnp.all(jnp.isfinite(arr))):
+    if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}: lengths must be finite numbers, got {arr.tolist()}")
-    if not bool(jnp.all(arr > 0)):
+    if not np.all(arr > 0):
         raise ValueError(f"{name}: lengths must be positive, got {arr.tolist()}")

@@ -60,22 +60,23 @@ def trajectory_figure(
     """Draw the trajectory figure into ``file`` (PNG) and return its path."""
     snapshots = _representative_events(result, max_snapshots)
     n_snap = max(len(snapshots), 1)
-    fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 9.5), layout="constrained")
-    grid = fig.add_gridspec(4, n_snap, height_ratios=[1, 1, 1.2, 1.5])
+    fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 9.5))
+    # Fixed margins: constrained layout would double the drawing time of this figure.
+    grid = fig.add_gridspec(4, n_snap, height_ratios=[1, 1, 1.2, 1.5], left=0.07, right=0.98, top=0.94, bottom=0.05, hspace=0.45, wspace=0.3)
     t = result.t
     n = mechanism.n
 
     ax_dk = fig.add_subplot(grid[0, :])
-    ax_dk.plot(t, result["det_dk"], color="tab:blue", label="DK = det $D_x f$")
-    ax_dk.plot(t, result["det_ik"], color="tab:gray", label=r"IK = det $D_\theta f$")
+    ax_dk.plot(t, result["det_dk"], color="tab:blue", label="DK = det Dx f")
+    ax_dk.plot(t, result["det_ik"], color="tab:gray", label="IK = det Dθ f")
     ax_dk.axhline(0.0, color="k", lw=0.5)
     ax_dk.set_ylabel("determinant")
     ax_dk.legend(loc="upper right", fontsize=8)
     _mark_events(ax_dk, result)
 
     ax_dkm = fig.add_subplot(grid[1, :], sharex=ax_dk)
-    ax_dkm.semilogy(t, np.abs(result["dk_measure"]), color="tab:blue", label="|DK| / prod |rows of $D_x f$|")
-    ax_dkm.semilogy(t, np.abs(result["ik_measure"]), color="tab:gray", label="|IK| / prod |rows of $D_q h$|")
+    ax_dkm.semilogy(t, np.abs(result["dk_measure"]), color="tab:blue", label="|DK| / prod |rows of Dx f|")
+    ax_dkm.semilogy(t, np.abs(result["ik_measure"]), color="tab:gray", label="|IK| / prod |rows of Dq h|")
     ax_dkm.set_ylim(1e-12, 2)
     ax_dkm.set_ylabel("normalised |det|")
     ax_dkm.legend(loc="lower right", fontsize=8)
@@ -83,9 +84,9 @@ def trajectory_figure(
 
     ax_null = fig.add_subplot(grid[2, :], sharex=ax_dk)
     null = result["null_vector"]
-    ax_null.plot(t, null[:, 0], color="k", label="$v_0$ (output point, ds/dt per b)")
+    ax_null.plot(t, null[:, 0], color="k", label="v0 (output point: ds/dt per b)")
     for i in range(n):
-        ax_null.plot(t, null[:, i + 1], label=f"$v_{i + 1}$ (active joint {i + 1})")
+        ax_null.plot(t, null[:, i + 1], label=f"v{i + 1} (active joint {i + 1})")
     ax_null.axhline(0.0, color="k", lw=0.5)
     ax_null.set_ylabel("null-space vector n(q)")
     ax_null.set_xlabel("time [s]")
@@ -113,7 +114,7 @@ def trajectory_figure(
     fig.suptitle(title or "SC trajectory", fontsize=11)
     file = FilePath(file)
     tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=100)
     plt.close(fig)
     tmp.replace(file)
     return file

@@ -183,24 +183,29 @@ def _describe_one(mech, path, law, samples, t0, step, time, correction_iteration
 def _locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
     """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
 
-    With ``iterations = 0`` and lo = hi this only describes the state at lo: one compiled
-    function serves both, so it is traced once per process.
+    One loop evaluates the dense output once per pass: pass 0 at lo, passes
+    1..iterations at the bracket's midpoint, the last pass at the final midpoint, whose
+    description is returned. With ``iterations = 0`` and lo = hi it only describes the
+    state at lo. The heavy description is thus traced once per process.
     """
+    # jit-wrapped so that eval_shape and the loop body share one trace of the description
+    describe = jax.jit(partial(_describe_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations))
 
-    def func(time):
-        d = _describe_one(mech, path, law, samples, t0, step, time, correction_iterations)
-        return jnp.where(derivative, d["rates"][which], d["values"][which])
-
-    def body(_, carry):
-        lo, hi, f_lo = carry
+    def body(k, carry):
+        lo, hi, f_lo, _ = carry
         mid = 0.5 * (lo + hi)
-        f_mid = func(mid)
-        same = jnp.sign(f_mid) == jnp.sign(f_lo)
-        return jnp.where(same, mid, lo), jnp.where(same, hi, mid), jnp.where(same, f_mid, f_lo)
+        d = describe(jnp.where(k == 0, lo, mid))
+        f = jnp.where(derivative, d["rates"][which], d["values"][which])
+        bisecting = (k > 0) & (k <= iterations)
+        same = jnp.sign(f) == jnp.sign(f_lo)
+        lo = jnp.where(bisecting & same, mid, lo)
+        hi = jnp.where(bisecting & ~same, mid, hi)
+        f_lo = jnp.where(k == 0, f, jnp.where(bisecting & same, f, f_lo))
+        return lo, hi, f_lo, d
 
-    lo, hi, _ = jax.lax.fori_loop(0, iterations, body, (lo, hi, func(lo)))
-    time = 0.5 * (lo + hi)
-    return time, _describe_one(mech, path, law, samples, t0, step, time, correction_iterations)
+    blank = jax.tree_util.tree_map(jnp.zeros_like, jax.eval_shape(describe, lo))
+    lo, hi, _, described = jax.lax.fori_loop(0, iterations + 2, body, (lo, hi, jnp.zeros_like(lo), blank))
+    return 0.5 * (lo + hi), described
 
 
 @partial(jax.jit, static_argnames=("correction_iterations",))

@@ -8,6 +8,7 @@ continuous through singularities, and none divides by a quantity that can vanish
 from __future__ import annotations
 
 import abc
+import math
 
 import jax.numpy as jnp
 from jax import Array
@@ -48,7 +49,7 @@ class NaturalMotion(TimeLaw):
     @classmethod
     def create(cls, b: float = 1.0) -> "NaturalMotion":
         b = float(b)
-        if not jnp.isfinite(b) or b == 0.0:
+        if not math.isfinite(b) or b == 0.0:
             raise ValueError(f"motion.b: must be a finite non-zero number, got {b}")
         return cls(b0=jnp.asarray(b))
 
@@ -89,7 +90,7 @@ class SpeedLaw(TimeLaw):
     def create(cls, speed: float, max_joint_speed: float, *, b_max: float = 1e6, direction: float = 1.0):
         for name, value in (("motion.speed", speed), ("motion.max_joint_speed", max_joint_speed), ("motion.b_max", b_max)):
             value = float(value)
-            if not (jnp.isfinite(value) and value > 0.0):
+            if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name}: must be a positive number, got {value}")
         if float(direction) not in (1.0, -1.0):
             raise ValueError(f"motion.direction: must be +1 or -1, got {direction}")

@@ -1,0 +1,117 @@
+"""The reduced solution of the equation of motion, eqs. (17)-(20).
+
+Per sub-chain, the passive rows of (15) give the passive multipliers
+
+    w_pi = J_ppi^-T d_pi,   d_pi = M_pi phi_i'' + c_pi + g_pi            (17), (18)
+
+and with them the active rows combine into
+
+    tau + D_theta f w_a = d_a,
+    d_ai = M_ai phi_i'' + c_ai + g_ai - j_api^T J_ppi^-T d_pi           (19)
+
+while the output link's balance (16) becomes
+
+    (D_x f)^T w_a = d_x - h,   h = sum_i J_xpi^T J_ppi^-T d_pi          (20)
+
+with d_x = M_x x'' + c_x + g_x for an output body of its own, 0 when it is
+distributed. D_theta f never appears inverted: the IK cannot spoil the dynamics. At a DK
+singularity (20) is singular; it stays solvable, and the torque finite, exactly when
+its right-hand side r = d_x - h is orthogonal to the kernel vector t of D_x f
+(D_x f t = 0): the consistency condition t^T r = 0.
+
+(20) is solved through the SVD with Tikhonov damping at ``RCOND`` times the largest
+singular value, so the torque is always a finite number; samples with cond(D_x f)
+above ``ILL_CONDITIONED`` are flagged.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import Array
+
+from scpm.dynamics.kinematics import closure_partition
+from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy
+from scpm.dynamics.parameters import DynamicParameters
+from scpm.mechanisms.base import Mechanism
+
+RCOND = 1e-13
+"""Damping of the solve of (20), relative to the largest singular value of D_x f."""
+
+ILL_CONDITIONED = 1e8
+"""cond(D_x f) above which a sample is flagged ``ill_conditioned``."""
+
+
+def reduced_dynamics(
+    mech: Mechanism,
+    params: DynamicParameters,
+    x: Array,
+    dx: Array,
+    ddx: Array,
+    phi: Array,
+    dphi: Array,
+    ddphi: Array,
+) -> dict[str, Array]:
+    """Actuator torques and multipliers from (17)-(20) at one state.
+
+    Parameters
+    ----------
+    x, dx, ddx : Array, shape (n,)
+        Output pose and its time derivatives.
+    phi, dphi, ddphi : Array, shape (n, k)
+        Joint coordinates [theta_ai, theta_pi] per sub-chain and their derivatives.
+
+    Returns
+    -------
+    dict
+        ``tau`` (n,) [N m for revolute actuators], ``w_a`` (n,), ``w_p`` (n, k-1),
+        ``d_a`` (n,), ``d_p`` (n, k-1), ``h`` (n,), ``rhs`` (n,) = d_x - h,
+        ``cond_dk`` () = cond(D_x f), ``kernel`` (n,) = unit t with D_x f t ~ 0,
+        ``consistency`` () = t^T (d_x - h), ``ill_conditioned`` () bool.
+    """
+    n = mech.n
+    d_a, d_p, w_p, j_aa, rows = [], [], [], [], []
+    h = jnp.zeros(n, dtype=x.dtype)
+    for i in range(n):
+        energy = lambda u, du, i=i: chain_energy(mech, params, i, u, du)  # noqa: E731
+        d_i = generalized_forces(energy, phi[i], dphi[i], ddphi[i])
+        blocks = closure_partition(mech, i, x, phi[i])
+        w_pi = jnp.linalg.solve(blocks["J_pp"].T, d_i[1:])  # (17)
+        d_a.append(d_i[0] - blocks["j_ap"] @ w_pi)  # (19)
+        d_p.append(d_i[1:])
+        w_p.append(w_pi)
+        j_aa.append(blocks["j_aa"])
+        rows.append(blocks["j_xa"])
+        h = h + blocks["J_xp"].T @ w_pi
+    d_a, j_aa, d_x_f = jnp.stack(d_a), jnp.stack(j_aa), jnp.stack(rows)
+    d_x = generalized_forces(lambda u, du: output_energy(mech, params, u, du), x, dx, ddx)
+    rhs = d_x - h
+
+    # (D_x f)^T w_a = rhs with D_x f = V S U^T, so (D_x f)^T = U S V^T.
+    u, sigma, vt = jnp.linalg.svd(d_x_f.T)
+    damping = RCOND * sigma[0]
+    w_a = vt.T @ (sigma / (sigma**2 + damping**2) * (u.T @ rhs))
+    kernel = u[:, -1]
+    tau = d_a - j_aa * w_a  # (19)
+    cond = sigma[0] / jnp.maximum(sigma[-1], jnp.finfo(x.dtype).tiny)
+    return {
+        "tau": tau,
+        "w_a": w_a,
+        "w_p": jnp.stack(w_p),
+        "d_a": d_a,
+        "d_p": jnp.stack(d_p),
+        "h": h,
+        "rhs": rhs,
+        "cond_dk": cond,
+        "kernel": kernel,
+        "consistency": kernel @ rhs,
+        "ill_conditioned": cond > ILL_CONDITIONED,
+    }
+
+
+def mechanical_energy(mech: Mechanism, params: DynamicParameters, x, dx, phi, dphi) -> Array:
+    """T + V of the whole mechanism [J]."""
+    total = sum(sum(chain_energy(mech, params, i, phi[i], dphi[i])) for i in range(mech.n))
+    return total + sum(output_energy(mech, params, x, dx))
+
+
+__all__ = ["ILL_CONDITIONED", "RCOND", "mechanical_energy", "reduced_dynamics"]
