@@ -12,16 +12,14 @@ from pathlib import Path as FilePath
 EXIT_BAD_INPUT = 2
 
 
-def _enable_compilation_cache() -> None:
-    """Persist compiled XLA programs between runs (``SCPM_CACHE_DIR`` overrides the folder)."""
-    import jax
+def _enable_caches() -> None:
+    """Persist traced and compiled programs between runs (``SCPM_CACHE_DIR`` overrides the folder)."""
+    from scpm import _cache
 
     folder = os.environ.get("SCPM_CACHE_DIR") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "scpm", "jax"
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "scpm"
     )
-    jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    _cache.enable(folder)
 
 
 def bundled_scenario(name: str) -> FilePath:
@@ -75,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     from scpm.io.scenario import ScenarioError
 
-    _enable_compilation_cache()
+    _enable_caches()
     try:
         if args.command == "simulate":
             return _simulate_and_write(args.scenario, args.out, go_on=args.go_on, figure=args.figure)

@@ -7,7 +7,7 @@ import pytest
 import scpm
 from scpm.cli import bundled_scenario
 from scpm.io.scenario import load_scenario, run_scenario, start_state
-from scpm.sc.events import _DenseOutput
+from scpm.sc.events import DenseOutput
 
 BOUNDARY = np.sqrt(3.0) - 1.0
 
@@ -63,7 +63,7 @@ def test_collinear_rods_are_a_masked_dk_singularity(demo_run):
 
 def test_events_located_to_1e9_seconds(demo_run):
     scenario, result = demo_run
-    dense = _DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
+    dense = DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
     crossings = [e for e in result.events if e.contact == "crossing" and e.source == "ik"]
     assert crossings
     times = np.array([e.t for e in crossings])

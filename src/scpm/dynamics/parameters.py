@@ -16,7 +16,7 @@ inertial terms: sum_i (D_x phi_i)^T w_i = M_x x'' + c_x + g_x.
 
 from __future__ import annotations
 
-import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from scpm._pytree import pytree_dataclass, static_field
@@ -87,13 +87,13 @@ class DynamicParameters:
         return self.gravity.shape[0] == 2
 
 
-def check_masses(field: str, values, count: int | None = None) -> Array:
+def check_masses(field: str, values, count: int | None = None) -> np.ndarray:
     """Finite, non-negative masses or inertias; raises ValueError naming the field."""
-    arr = jnp.asarray(values, dtype=float)
+    arr = np.asarray(values, dtype=float)
     if count is not None and arr.shape != (count,):
         raise ValueError(f"{field}: expected {count} values, got shape {tuple(arr.shape)}")
-    if not bool(jnp.all(jnp.isfinite(arr))):
+    if not np.all(np.isfinite(arr)):
         raise ValueError(f"{field}: must be finite numbers, got {arr.tolist()}")
-    if not bool(jnp.all(arr >= 0)):
+    if not np.all(arr >= 0):
         raise ValueError(f"{field}: must be non-negative, got {arr.tolist()}")
     return arr

@@ -65,7 +65,8 @@ def reduced_dynamics(
     dict
         ``tau`` (n,) [N m for revolute actuators], ``w_a`` (n,), ``w_p`` (n, k-1),
         ``d_a`` (n,), ``d_p`` (n, k-1), ``h`` (n,), ``rhs`` (n,) = d_x - h,
-        ``cond_dk`` () = cond(D_x f), ``kernel`` (n,) = unit t with D_x f t ~ 0,
+        ``cond_dk`` () = cond(D_x f), ``sigma_min_dk`` () its smallest singular value,
+        ``kernel`` (n,) = unit t with D_x f t ~ 0, ``d_theta_f`` (n,) the diagonal of D_theta f,
         ``consistency`` () = t^T (d_x - h), ``ill_conditioned`` () bool.
     """
     n = mech.n
@@ -102,6 +103,8 @@ def reduced_dynamics(
         "h": h,
         "rhs": rhs,
         "cond_dk": cond,
+        "sigma_min_dk": sigma[-1],
+        "d_theta_f": j_aa,
         "kernel": kernel,
         "consistency": kernel @ rhs,
         "ill_conditioned": cond > ILL_CONDITIONED,

@@ -34,9 +34,14 @@ TRAJECTORY_FIELDS = (
 )
 
 
+#: Arrays added when the scenario has dynamics.
+DYNAMICS_FIELDS = ("tau", "w_a", "cond_dk", "ill_conditioned", "consistency", "dtheta_p", "ddtheta_p")
+
+
 def trajectory_arrays(result: SimulationResult) -> dict[str, np.ndarray]:
     """The arrays written to trajectory.npz, time-major."""
-    return {"t": result.t, **{name: result.arrays[name] for name in TRAJECTORY_FIELDS}}
+    names = TRAJECTORY_FIELDS + tuple(n for n in DYNAMICS_FIELDS if n in result.arrays)
+    return {"t": result.t, **{name: result.arrays[name] for name in names}}
 
 
 def _atomic_write(file: FilePath, write) -> None:
@@ -73,7 +78,8 @@ def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str
             values = values.reshape(len(result.t), -1)
             columns.append(values)
             header += [name] if values.shape[1] == 1 and arrays[name].ndim == 1 else [f"{name}_{i}" for i in range(values.shape[1])]
-        np.savetxt(tmp, np.hstack(columns), delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        table = np.hstack([c.astype(float) for c in columns])
+        np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
 
     def events(tmp):
         doc = [event.to_dict() for event in result.events]

@@ -22,6 +22,10 @@ A scenario names a mechanism, an output path, a start and a motion::
     step = 0.01               # [s]
     correction = true         # closed-loop projection onto the closure
     stop_at_stationary = true
+    [dynamics]                # optional: torques; keys are the mechanism's
+    output_mass = 1.0         # [kg] (five-bar: split between the legs, eq. (16))
+    elbow_masses = [0.01, 0.01]
+    gravity = [0.0, 0.0]      # [m/s^2]
 
 Every problem is reported as :class:`ScenarioError` with a one-line message that
 starts with the offending field, e.g. ``mechanism.l: lengths must be positive``.
@@ -30,15 +34,18 @@ starts with the offending field, e.g. ``mechanism.l: lengths must be positive``.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import math
 import tomllib
 from pathlib import Path as FilePath
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
+from scpm._cache import cached_jit
+from scpm.dynamics.analysis import with_dynamics
+from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms import MECHANISMS, Mechanism
 from scpm.paths import PATHS, Path
 from scpm.sc.events import EventOptions
@@ -81,9 +88,11 @@ class Scenario:
     stop_at_stationary: bool
     event_options: EventOptions
     name: str = "scenario"
+    dynamics: DynamicParameters | None = None
+    derivatives: str = "exact"
 
 
-_TOP_LEVEL = {"mechanism", "path", "start", "motion", "events"}
+_TOP_LEVEL = {"mechanism", "path", "start", "motion", "events", "dynamics"}
 
 
 def load_scenario(file: str | FilePath) -> Scenario:
@@ -115,12 +124,23 @@ def parse_scenario(data: dict[str, Any], *, name: str = "scenario") -> Scenario:
         raise ScenarioError("events: must be a table")
     _no_unknown_keys("events", events, {f.name for f in dataclasses.fields(EventOptions)})
     event_options = EventOptions(**{k: _positive(f"events.{k}", v) for k, v in events.items()})
-    return Scenario(mechanism=mechanism, path=path, law=law, q0=q0, event_options=event_options, name=name, **motion_options)
+    dynamics, derivatives = _dynamics(data.get("dynamics"), mechanism)
+    return Scenario(
+        mechanism=mechanism,
+        path=path,
+        law=law,
+        q0=q0,
+        event_options=event_options,
+        name=name,
+        dynamics=dynamics,
+        derivatives=derivatives,
+        **motion_options,
+    )
 
 
 def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) -> SimulationResult:
-    """Simulate a scenario; ``stop_at_stationary`` overrides the file's choice."""
-    return simulate(
+    """Simulate a scenario, with torques if it has dynamics; ``stop_at_stationary`` overrides the file."""
+    result = simulate(
         scenario.mechanism,
         scenario.path,
         scenario.law,
@@ -131,6 +151,46 @@ def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) 
         stop_at_stationary=scenario.stop_at_stationary if stop_at_stationary is None else stop_at_stationary,
         event_options=scenario.event_options,
     )
+    if scenario.dynamics is None:
+        return result
+    return with_dynamics(
+        result,
+        scenario.mechanism,
+        scenario.dynamics,
+        scenario.path,
+        scenario.law,
+        derivatives=scenario.derivatives,
+        correction_iterations=scenario.correction_iterations,
+    )
+
+
+def _dynamics(table, mechanism: Mechanism) -> tuple[DynamicParameters | None, str]:
+    """The ``[dynamics]`` table: the mechanism's dynamic parameters, and ``derivatives``."""
+    if table is None:
+        return None, "exact"
+    if not isinstance(table, dict):
+        raise ScenarioError("dynamics: must be a table")
+    accepted = inspect.signature(mechanism.dynamic_parameters).parameters
+    _no_unknown_keys("dynamics", table, set(accepted) | {"derivatives"})
+    derivatives = table.get("derivatives", "exact")
+    if derivatives not in ("exact", "numerical"):
+        raise ScenarioError(f"dynamics.derivatives: unknown method {derivatives!r} (known: exact, numerical)")
+    kwargs = {}
+    for key, value in table.items():
+        if key == "derivatives":
+            continue
+        if isinstance(accepted[key].default, bool):
+            if not isinstance(value, bool):
+                raise ScenarioError(f"dynamics.{key}: expected true or false, got {value!r}")
+            kwargs[key] = value
+        elif isinstance(value, list):
+            kwargs[key] = _numbers(f"dynamics.{key}", value)
+        else:
+            kwargs[key] = _number(f"dynamics.{key}", value)
+    try:
+        return mechanism.dynamic_parameters(**kwargs), derivatives
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 # -- helpers -----------------------------------------------------------------------
@@ -240,7 +300,7 @@ def _motion(table: dict) -> tuple[TimeLaw, dict]:
     return law, options
 
 
-@jax.jit
+@cached_jit
 def _inverse_kinematics_branches(mechanism: Mechanism, path: Path, s):
     """x = g(s), the reach margins and both IK branches of every sub-chain, compiled once."""
     x = path.point(s)

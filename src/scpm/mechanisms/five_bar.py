@@ -199,32 +199,31 @@ class FiveBar(Mechanism):
         distribute_output : bool
             Split the output mass between the legs, eq. (16) (the paper's choice).
         """
+        # NumPy until the end: eager jnp calls would each dispatch a compiled kernel.
         elbow = check_masses("dynamics.elbow_masses", elbow_masses, 2)
         arm, arm_i = check_masses("dynamics.arm_masses", arm_masses, 2), check_masses("dynamics.arm_inertias", arm_inertias, 2)
         rod, rod_i = check_masses("dynamics.rod_masses", rod_masses, 2), check_masses("dynamics.rod_inertias", rod_inertias, 2)
         out = check_masses("dynamics.output_mass", output_mass)
-        g = jnp.asarray(gravity, dtype=float)
-        if g.shape != (2,) or not bool(jnp.all(jnp.isfinite(g))):
+        g = np.asarray(gravity, dtype=float)
+        if g.shape != (2,) or not np.all(np.isfinite(g)):
             raise ValueError(f"dynamics.gravity: expected 2 finite numbers [m/s^2], got {list(gravity)}")
-        zero = jnp.zeros(2)
+        l, m, zero = np.asarray(self.l), np.asarray(self.m), np.zeros(2)
         chains = ChainBodies(
-            mass=jnp.stack([elbow, arm, rod], axis=1),
-            offset=jnp.stack(
-                [
-                    jnp.stack([self.l, zero], axis=1),
-                    jnp.stack([0.5 * self.l, zero], axis=1),
-                    jnp.stack([0.5 * self.m, zero], axis=1),
-                ],
-                axis=1,
+            mass=jnp.asarray(np.stack([elbow, arm, rod], axis=1)),
+            offset=jnp.asarray(
+                np.stack([np.stack([l, zero], axis=1), np.stack([0.5 * l, zero], axis=1), np.stack([0.5 * m, zero], axis=1)], axis=1)
             ),
-            inertia=jnp.stack([zero, arm_i, rod_i], axis=1),
+            inertia=jnp.asarray(np.stack([zero, arm_i, rod_i], axis=1)),
             link=(0, 0, 1),
         )
-        output = OutputBody(mass=out, offset=jnp.zeros(2), inertia=jnp.zeros(()))
+        output = OutputBody(mass=jnp.asarray(out), offset=jnp.zeros(2), inertia=jnp.zeros(()))
+        g = jnp.asarray(g)
         return DynamicParameters(chains=chains, output=output, gravity=g, distribute_output=distribute_output)
 
     def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
-        base = np.asarray(self.base_points())
-        elbows = np.asarray(self.elbows(jnp.asarray(theta_a)))
-        x = np.asarray(x)
+        # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
+        a, l = np.asarray(self.a), np.asarray(self.l)
+        theta_a, x = np.asarray(theta_a), np.asarray(x)
+        base = np.array([[a[0], 0.0], [-a[1], 0.0]])
+        elbows = base + l[:, None] * np.stack([np.cos(theta_a), np.sin(theta_a)], axis=-1)
         return [base[[0, 1]]] + [np.stack([base[i], elbows[i], x]) for i in range(2)]

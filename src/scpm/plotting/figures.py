@@ -29,8 +29,9 @@ KIND_COLORS = {
 
 
 def _mark_events(ax, result: SimulationResult) -> None:
-    for event in result.events:
-        ax.axvline(event.t, color=KIND_COLORS[event.kind.value], lw=0.8, alpha=0.6, zorder=0)
+    if result.events:
+        colors = [KIND_COLORS[e.kind.value] for e in result.events]
+        ax.vlines([e.t for e in result.events], 0, 1, transform=ax.get_xaxis_transform(), colors=colors, lw=0.8, alpha=0.6, zorder=0)
 
 
 _KIND_PRIORITY = ["stationary_point", "dual_self_motion", "ik_dk_simultaneous", "dk_masked", "trivial_self_motion"]
@@ -40,7 +41,8 @@ def _representative_events(result: SimulationResult, limit: int) -> list:
     """First event of each distinct (kind, configuration), rarer kinds first, in time order."""
     chosen, seen = [], set()
     for event in result.events:
-        key = (event.kind.value, tuple(np.round(event.x, 3)), tuple(np.round(np.mod(event.theta_a, 2 * np.pi), 2)))
+        angles = np.concatenate([np.cos(event.theta_a), np.sin(event.theta_a)])
+        key = (event.kind.value, tuple(np.round(event.x, 3) + 0.0), tuple(np.round(angles, 2) + 0.0))
         if key not in seen:
             seen.add(key)
             chosen.append(event)
@@ -60,9 +62,12 @@ def trajectory_figure(
     """Draw the trajectory figure into ``file`` (PNG) and return its path."""
     snapshots = _representative_events(result, max_snapshots)
     n_snap = max(len(snapshots), 1)
-    fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 9.5))
+    has_torque = "tau" in result.arrays
+    rows = 5 if has_torque else 4
+    fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 11.5 if has_torque else 9.5))
     # Fixed margins: constrained layout would double the drawing time of this figure.
-    grid = fig.add_gridspec(4, n_snap, height_ratios=[1, 1, 1.2, 1.5], left=0.07, right=0.98, top=0.94, bottom=0.05, hspace=0.45, wspace=0.3)
+    ratios = [1, 1, 1.2] + ([1.2] if has_torque else []) + [1.5]
+    grid = fig.add_gridspec(rows, n_snap, height_ratios=ratios, left=0.07, right=0.98, top=0.95, bottom=0.04, hspace=0.45, wspace=0.3)
     t = result.t
     n = mechanism.n
 
@@ -89,14 +94,30 @@ def trajectory_figure(
         ax_null.plot(t, null[:, i + 1], label=f"v{i + 1} (active joint {i + 1})")
     ax_null.axhline(0.0, color="k", lw=0.5)
     ax_null.set_ylabel("null-space vector n(q)")
-    ax_null.set_xlabel("time [s]")
     ax_null.legend(loc="upper right", fontsize=8, ncol=n + 1)
     _mark_events(ax_null, result)
+    last = ax_null
+
+    if has_torque:
+        ax_tau = fig.add_subplot(grid[3, :], sharex=ax_dk)
+        # |tau| on a log axis: the peaks at DK singularities span many decades
+        tau = np.abs(result["tau"])
+        floor = max(float(np.median(tau)) * 1e-3, 1e-12)
+        for i in range(n):
+            ax_tau.semilogy(t, np.maximum(tau[:, i], floor), label=f"|tau{i + 1}| (actuator {i + 1})")
+        bad = result["ill_conditioned"]
+        if bad.any():
+            ax_tau.plot(t[bad], np.maximum(tau[bad].max(axis=1), floor), "x", color="tab:red", ms=5, label="(20) ill-conditioned")
+        ax_tau.set_ylabel("|torque| [N m]")
+        ax_tau.legend(loc="upper right", fontsize=8, ncol=n + 1)
+        _mark_events(ax_tau, result)
+        last = ax_tau
+    last.set_xlabel("time [s]")
 
     trace = result["x"]
     first = None
     for j, event in enumerate(snapshots):
-        ax = fig.add_subplot(grid[3, j], sharex=first, sharey=first)
+        ax = fig.add_subplot(grid[rows - 1, j], sharex=first, sharey=first)
         first = first or ax
         if trace.shape[1] >= 2:
             ax.plot(trace[:, 0], trace[:, 1], color="0.8", lw=1)
@@ -104,10 +125,12 @@ def trajectory_figure(
             ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
         ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
         ax.set_aspect("equal")
-        ax.set_title(f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s", fontsize=8, color=KIND_COLORS[event.kind.value])
+        verdict = (event.dynamics or {}).get("torque_verdict", "").replace("torque_", "torque ")
+        caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
+        ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
         ax.tick_params(labelsize=6)
     if not snapshots:
-        ax = fig.add_subplot(grid[3, 0])
+        ax = fig.add_subplot(grid[rows - 1, 0])
         ax.text(0.5, 0.5, "no singularity events", ha="center", va="center")
         ax.set_axis_off()
 

@@ -36,6 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from scpm._cache import cached_jit
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.integrator import project_to_closure, rk4_step, velocity
@@ -99,6 +100,8 @@ class Event:
         Output and active-joint velocities at the event.
     dk_measure, ik_measure : float
         det D_x f / prod |rows| and v0 / prod |rows of D_q h| at the event.
+    dynamics : dict, optional
+        Torque verdict of a DK event (see :func:`scpm.dynamics.analysis.torque_verdicts`).
     """
 
     t: float
@@ -113,8 +116,11 @@ class Event:
     dtheta_a: np.ndarray
     dk_measure: float
     ik_measure: float
+    dynamics: dict | None = None
 
     def to_dict(self) -> dict:
+        """Plain JSON types; a DK event analysed for torque adds ``consistency_residual``,
+        ``kernel``, ``cond_dk``, ``torque_growth`` and ``torque_verdict``."""
         return {
             "t": self.t,
             "s": self.s,
@@ -128,6 +134,7 @@ class Event:
             "dtheta_a": self.dtheta_a.tolist(),
             "dk_measure": self.dk_measure,
             "ik_measure": self.ik_measure,
+            **(self.dynamics or {}),
         }
 
 
@@ -208,13 +215,13 @@ def _locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, i
     return 0.5 * (lo + hi), described
 
 
-@partial(jax.jit, static_argnames=("correction_iterations",))
+@cached_jit(static_argnames=("correction_iterations",))
 def _locate(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
     one = partial(_locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
     return jax.vmap(one, in_axes=(0, 0, 0, 0, None))(lo, hi, which, derivative, iterations)
 
 
-class _DenseOutput:
+class DenseOutput:
     """Batched evaluation of the SC flow between samples, compiled once per model."""
 
     def __init__(self, mech, path, law, t, q, correction_iterations, time_tol):
@@ -322,7 +329,7 @@ def find_events(
     if len(t) < 3:
         return []
     t = np.asarray(t, dtype=float)
-    dense = _DenseOutput(mech, path, law, t, q, correction_iterations, options.time_tol)
+    dense = DenseOutput(mech, path, law, t, q, correction_iterations, options.time_tol)
     step = float(t[1] - t[0])
     tol = options.time_tol
 

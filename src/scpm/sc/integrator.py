@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from scpm._cache import cached_jit
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.nullspace import (
@@ -112,7 +113,7 @@ def rk4_step(mech: Mechanism, path: Path, law: TimeLaw, q: Array, step: Array) -
     return q + (step / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@partial(jax.jit, static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "unroll"))
+@cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "unroll"))
 def integrate(
     mech: Mechanism,
     path: Path,
@@ -194,7 +195,10 @@ def sample(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Arr
     }
 
 
-sample_trajectory = jax.jit(jax.vmap(sample, in_axes=(None, None, None, 0)))
+@cached_jit
+def sample_trajectory(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Array]:
+    """:func:`sample` at every row of q, shape (N, n+1); arrays of leading size N."""
+    return jax.vmap(sample, in_axes=(None, None, None, 0))(mech, path, law, q)
 
 
 @dataclasses.dataclass(frozen=True)

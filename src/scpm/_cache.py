@@ -1,0 +1,90 @@
+"""Caches that let a fresh process skip JAX's tracing and XLA's compilation.
+
+JAX's persistent compilation cache skips XLA compilation, but every process still
+traces and lowers each function, which for the SC flow's nested automatic
+differentiation costs seconds. ``cached_jit`` adds the missing half: the first call
+with a given (function, scpm source, JAX version, static arguments, pytree structure,
+shapes) exports the lowered program with ``jax.export`` and stores it; later processes
+deserialise it instead of tracing. Both caches are off until :func:`enable` is called
+(the CLI does), so library users get plain ``jax.jit`` unless they opt in.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from pathlib import Path
+
+import jax
+
+_folder: Path | None = None
+_loaded: dict[str, object] = {}
+
+
+def enable(folder: str | os.PathLike) -> None:
+    """Keep compiled programs and exported traces under ``folder``."""
+    global _folder
+    _folder = Path(folder)
+    jax.config.update("jax_compilation_cache_dir", str(_folder / "xla"))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+@functools.cache
+def _source_digest() -> str:
+    """Digest of scpm's own source: an edit invalidates every exported trace."""
+    digest = hashlib.sha256(jax.__version__.encode())
+    for file in sorted(Path(__file__).parent.rglob("*.py")):
+        digest.update(file.read_bytes())
+    return digest.hexdigest()
+
+
+def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = ()):
+    """``jax.jit`` whose traces persist across processes once :func:`enable` is called.
+
+    Positional arguments are pytrees of arrays; keyword arguments named in
+    ``static_argnames`` are static. Anything the export cannot handle falls back to
+    the plain jitted function.
+    """
+    if fn is None:
+        return functools.partial(cached_jit, static_argnames=static_argnames)
+    jitted = jax.jit(fn, static_argnames=static_argnames)
+
+    @functools.wraps(fn)
+    def call(*args, **static):
+        if _folder is None:
+            return jitted(*args, **static)
+        leaves, treedef = jax.tree_util.tree_flatten(args)
+        leaves = [jax.numpy.asarray(leaf) for leaf in leaves]
+        signature = repr((fn.__module__, fn.__qualname__, sorted(static.items()), treedef,
+                          [(leaf.shape, str(leaf.dtype)) for leaf in leaves]))
+        key = hashlib.sha256((_source_digest() + signature).encode()).hexdigest()[:32]
+        exported = _loaded.get(key) or _load_or_export(key, jitted, treedef, leaves, static)
+        if exported is None:
+            return jitted(*args, **static)
+        return exported.call(*leaves)
+
+    call.lower = jitted.lower
+    call.__wrapped__ = fn
+    return call
+
+
+def _load_or_export(key, jitted, treedef, leaves, static):
+    from jax import export
+
+    file = _folder / "traces" / f"{key}.bin"
+    try:
+        if file.exists():
+            exported = export.deserialize(bytearray(file.read_bytes()))
+        else:
+            flat = lambda *values: jitted(*jax.tree_util.tree_unflatten(treedef, values), **static)  # noqa: E731
+            exported = export.export(jax.jit(flat))(*leaves)
+            file.parent.mkdir(parents=True, exist_ok=True)
+            tmp = file.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_bytes(exported.serialize())
+            tmp.replace(file)
+    except Exception:  # noqa: BLE001 - an optional speed-up never breaks a run
+        return None
+    _loaded[key] = exported
+    return exported

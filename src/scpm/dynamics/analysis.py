@@ -1,0 +1,202 @@
+"""Torques along an SC trajectory, and a torque verdict at every DK singularity.
+
+``trajectory_dynamics`` evaluates the reduced solution (17)-(20) at every sample, with
+joint velocities and accelerations either exact (automatic differentiation of the SC
+flow, the default) or, as in the paper's section 5, by numerical differentiation of the
+sampled positions.
+
+``torque_verdicts`` decides, for each DK event, whether the motion through it needs
+finite torque. At the singular instant (20) is solvable only if t^T r = 0, with t the
+kernel vector of D_x f and r = d_x - h its right-hand side; near it, the part of w_a
+along the kernel is t^T r / sigma_min(D_x f), and by (19) it adds
+|D_theta f t| |t^T r| / sigma_min to the torque. The torque stays bounded through the
+singularity exactly when that kernel torque does, i.e. when t^T r vanishes at least as
+fast as sigma_min. The limit is read off the trajectory itself: the kernel torque at
+offsets of 1 to 10^-4 steps from the event (half-decades, both sides, only where
+cond(D_x f) <= ``RELIABLE_COND`` so that both factors are resolved in float64), against
+its value one step away (floored at 1e-3 of the torque there, below which it is
+round-off). If it grows by more than ``GROWTH_LIMIT`` towards the event the singularity
+is ``torque_infeasible``, else ``torque_consistent``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from scpm._cache import cached_jit
+from scpm.dynamics.kinematics import chain_state, joint_coordinates, numerical_chain_state
+from scpm.dynamics.parameters import DynamicParameters
+from scpm.dynamics.reduced import reduced_dynamics
+from scpm.mechanisms.base import Mechanism
+from scpm.paths import Path
+from scpm.sc.events import DenseOutput
+from scpm.sc.integrator import SimulationResult
+from scpm.sc.timelaw import TimeLaw
+
+GROWTH_LIMIT = 10.0
+"""Growth of t^T r / sigma_min towards a DK singularity above which it is ``torque_infeasible``."""
+
+RELIABLE_COND = 1e10
+"""cond(D_x f) up to which t^T r / sigma_min is resolved well enough to judge the limit."""
+
+_OFFSETS = 10.0 ** -np.arange(0.0, 4.01, 0.5)  # from a DK event, in steps
+
+
+def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, q):
+    """Torques and multipliers at one SC state q, shape (n+1,), with exact derivatives.
+
+    Returns the dict of :func:`scpm.dynamics.reduced.reduced_dynamics` plus
+    ``dtheta_p`` and ``ddtheta_p`` (n_p,) [rad/s, rad/s^2].
+    """
+    state = chain_state(mech, path, law, q)
+    out = reduced_dynamics(mech, params, **{k: state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")})
+    out["dtheta_p"] = state["dphi"][:, 1:].ravel()
+    out["ddtheta_p"] = state["ddphi"][:, 1:].ravel()
+    return out
+
+
+@cached_jit
+def _exact(mech, params, path, law, q):
+    return jax.vmap(inverse_dynamics, in_axes=(None, None, None, None, 0))(mech, params, path, law, q)
+
+
+@jax.jit
+def _positions(mech, path, q):
+    x = jax.vmap(path.point)(q[:, 0])
+    return x, jax.vmap(partial(joint_coordinates, mech))(x, q[:, 1:])
+
+
+@jax.jit
+def _from_states(mech, params, x, dx, ddx, phi, dphi, ddphi):
+    out = jax.vmap(partial(reduced_dynamics, mech, params))(x, dx, ddx, phi, dphi, ddphi)
+    out["dtheta_p"] = dphi[:, :, 1:].reshape(dphi.shape[0], -1)
+    out["ddtheta_p"] = ddphi[:, :, 1:].reshape(ddphi.shape[0], -1)
+    return out
+
+
+_CHUNK = 256  # one batch shape: each compiled function is traced once, whatever N
+
+
+def _in_chunks(func, states: np.ndarray) -> dict[str, np.ndarray]:
+    """func over fixed-size chunks of the leading axis (the last one padded), concatenated."""
+    parts = []
+    for start in range(0, len(states), _CHUNK):
+        part = states[start : start + _CHUNK]
+        padded = np.concatenate([part, np.repeat(part[-1:], _CHUNK - len(part), axis=0)])
+        parts.append((func(jnp.asarray(padded)), len(part)))
+    return {k: np.concatenate([np.asarray(out[k])[:used] for out, used in parts]) for k in parts[0][0]}
+
+
+def trajectory_dynamics(
+    mech: Mechanism,
+    params: DynamicParameters,
+    path: Path,
+    law: TimeLaw,
+    q: np.ndarray,
+    *,
+    derivatives: str = "exact",
+    t: np.ndarray | None = None,
+) -> dict[str, np.ndarray]:
+    """Torques at every sample of a trajectory.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n+1)
+        Samples of [s, theta_a].
+    derivatives : {"exact", "numerical"}
+        "exact": velocities and accelerations of the SC flow by automatic
+        differentiation. "numerical": the paper's procedure, central differences of
+        the sampled positions (needs ``t``).
+    t : ndarray, shape (N,), optional
+        Sample times [s], for "numerical".
+
+    Returns
+    -------
+    dict of ndarray, time-major
+        ``tau``, ``w_a`` (N, n), ``cond_dk`` (N,), ``ill_conditioned`` (N,) bool,
+        ``consistency`` (N,), ``kernel`` (N, n), ``dtheta_p``, ``ddtheta_p`` (N, n_p), and
+        the other outputs of :func:`scpm.dynamics.reduced.reduced_dynamics`.
+    """
+    if derivatives == "exact":
+        out = _in_chunks(lambda part: _exact(mech, params, path, law, part), np.asarray(q))
+    elif derivatives == "numerical":
+        if t is None or len(t) < 3:
+            raise ValueError("dynamics.derivatives: 'numerical' needs at least 3 samples with their times")
+        x, phi = (np.asarray(v) for v in _positions(mech, path, jnp.asarray(q)))
+        state = numerical_chain_state(np.asarray(t), x, phi)
+        out = _from_states(mech, params, *(jnp.asarray(state[k]) for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")))
+    else:
+        raise ValueError(f"dynamics.derivatives: unknown method {derivatives!r} (known: exact, numerical)")
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def torque_verdicts(
+    mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult, *, correction_iterations: int = 1
+) -> list[dict | None]:
+    """For each event of ``result``: a torque verdict if it is a DK singularity, else None.
+
+    Each verdict holds ``consistency_residual`` = t^T (d_x - h) at the event,
+    ``kernel`` = t (unit, D_x f t = 0), ``cond_dk``, ``torque_growth`` (see module
+    docstring) and ``torque_verdict``: ``torque_consistent`` or ``torque_infeasible``.
+    """
+    dk = [i for i, e in enumerate(result.events) if e.source in ("dk", "dk+ik")]
+    verdicts: list[dict | None] = [None] * len(result.events)
+    if not dk or len(result.t) < 3:
+        return verdicts
+    step = float(result.t[1] - result.t[0])
+    dense = DenseOutput(mech, path, law, result.t, result.q, correction_iterations, 1e-12)
+    offsets = step * _OFFSETS
+    times = np.concatenate([result.events[i].t + sign * offsets for i in dk for sign in (-1.0, 1.0)])
+    inside = (times >= result.t[0]) & (times <= result.t[-1])
+    at_event = np.array([np.concatenate([[result.events[i].s], result.events[i].theta_a]) for i in dk])
+    states = np.concatenate([at_event, dense.describe(np.clip(times, result.t[0], result.t[-1]))["q"]])
+    out = trajectory_dynamics(mech, params, path, law, states)
+    # The torque that the kernel part of w_a carries, |D_theta f t| |t^T r| / sigma_min (19).
+    kernel_torque = (
+        np.abs(out["consistency"])
+        / np.maximum(out["sigma_min_dk"], np.finfo(float).tiny)
+        * np.linalg.norm(out["d_theta_f"] * out["kernel"], axis=1)
+    )[len(dk) :].reshape(len(dk), 2, len(offsets))
+    torque = np.max(np.abs(out["tau"]), axis=1)[len(dk) :].reshape(len(dk), 2, len(offsets))
+    usable = ((out["cond_dk"][len(dk) :] <= RELIABLE_COND) & inside).reshape(len(dk), 2, len(offsets))
+    for j, i in enumerate(dk):
+        growth = 1.0
+        for side in range(2):
+            kept = kernel_torque[j, side][usable[j, side]]
+            if kept.size >= 2:
+                # Below a thousandth of the torque the kernel part is round-off, not a trend.
+                floor = 1e-3 * torque[j, side, 0] + np.finfo(float).tiny
+                growth = max(growth, float(max(kept[1:].max(), floor) / max(kept[0], floor)))
+        verdicts[i] = {
+            "consistency_residual": float(out["consistency"][j]),
+            "kernel": out["kernel"][j].tolist(),
+            "cond_dk": float(out["cond_dk"][j]),
+            "torque_growth": growth,
+            "torque_verdict": "torque_consistent" if growth <= GROWTH_LIMIT else "torque_infeasible",
+        }
+    return verdicts
+
+
+def with_dynamics(
+    result: SimulationResult,
+    mech: Mechanism,
+    params: DynamicParameters,
+    path: Path,
+    law: TimeLaw,
+    *,
+    derivatives: str = "exact",
+    correction_iterations: int = 1,
+) -> SimulationResult:
+    """A copy of ``result`` with torques in its arrays and torque verdicts on its DK events."""
+    out = trajectory_dynamics(mech, params, path, law, result.q, derivatives=derivatives, t=result.t)
+    arrays = dict(result.arrays)
+    for name in ("tau", "w_a", "cond_dk", "ill_conditioned", "consistency", "dtheta_p", "ddtheta_p"):
+        arrays[name] = out[name]
+    verdicts = torque_verdicts(mech, params, path, law, result, correction_iterations=correction_iterations)
+    events = [e if v is None else dataclasses.replace(e, dynamics=v) for e, v in zip(result.events, verdicts)]
+    return dataclasses.replace(result, arrays=arrays, events=events)

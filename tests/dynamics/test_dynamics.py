@@ -1,0 +1,217 @@
+"""Dynamics under the SC parameterization, each quantity checked by an independent route."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import scpm
+from scpm.cli import bundled_scenario
+from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
+from scpm.dynamics.constrained import constrained_dynamics
+from scpm.dynamics.kinematics import chain_state, joint_coordinates
+from scpm.dynamics.reduced import mechanical_energy, reduced_dynamics
+from scpm.io.scenario import ScenarioError, load_scenario, parse_scenario, run_scenario, start_state
+from scpm.sc.integrator import velocity
+
+import tomllib
+
+
+@pytest.fixture(scope="module")
+def fig2():
+    """The paper's first example with its masses (the bundled demo)."""
+    scenario = load_scenario(bundled_scenario("demo"))
+    return scenario, run_scenario(scenario)
+
+
+def _rigid_with_gravity(mech):
+    return mech.dynamic_parameters(
+        output_mass=0.7,
+        elbow_masses=(0.05, 0.02),
+        gravity=(0.0, -9.81),
+        arm_masses=(0.3, 0.2),
+        arm_inertias=(0.02, 0.01),
+        rod_masses=(0.1, 0.15),
+        rod_inertias=(0.01, 0.003),
+    )
+
+
+@pytest.fixture(scope="module")
+def asym_run():
+    """An asymmetric five-bar on a tilted line, natural motion, with rigid links and gravity."""
+    mech = scpm.FiveBar.create(a=(1.0, 0.8), l=(1.1, 0.9), m=(1.2, 1.0))
+    path = scpm.LinePath.create([0.0, 1.2], [1.0, 0.3])
+    law = scpm.NaturalMotion.create(0.5)
+    q0 = start_state(mech, path, 0.0, working_mode=[1, -1])
+    return mech, path, law, scpm.simulate(mech, path, law, q0, duration=4.0)
+
+
+def _regular(out, limit=1e2):
+    return out["cond_dk"] < limit
+
+
+def _states(mech, path, law, q):
+    return jax.jit(jax.vmap(lambda u: chain_state(mech, path, law, u)))(jnp.asarray(q))
+
+
+def _energy_rate_and_power(mech, params, path, law, q):
+    def energy(u):
+        st = chain_state(mech, path, law, u)
+        return mechanical_energy(mech, params, st["x"], st["dx"], st["phi"], st["dphi"])
+
+    def one(u):
+        _, rate = jax.jvp(energy, (u,), (velocity(mech, path, law, u),))
+        st = chain_state(mech, path, law, u)
+        tau = reduced_dynamics(mech, params, st["x"], st["dx"], st["ddx"], st["phi"], st["dphi"], st["ddphi"])["tau"]
+        return rate, jnp.dot(tau, st["dphi"][:, 0])
+
+    rate, power = jax.jit(jax.vmap(one))(jnp.asarray(q))
+    return np.asarray(rate), np.asarray(power)
+
+
+@pytest.mark.parametrize("case", ["paper_masses", "rigid_links_gravity"])
+def test_energy_balance(case, fig2, asym_run):
+    if case == "paper_masses":
+        scenario, result = fig2
+        mech, path, law, params = scenario.mechanism, scenario.path, scenario.law, scenario.dynamics
+    else:
+        mech, path, law, result = asym_run
+        params = _rigid_with_gravity(mech)
+    out = trajectory_dynamics(mech, params, path, law, result.q)
+    regular = _regular(out)
+    assert regular.sum() > 100
+    rate, power = _energy_rate_and_power(mech, params, path, law, result.q[regular])
+    scale = np.max(np.abs(rate))
+    assert scale > 1e-3
+    np.testing.assert_allclose(power, rate, rtol=0, atol=1e-8 * scale)
+
+
+@pytest.mark.parametrize("case", ["paper_masses", "rigid_links_gravity"])
+def test_reduced_solution_equals_constrained_formulation(case, fig2, asym_run):
+    if case == "paper_masses":
+        scenario, result = fig2
+        mech, path, law, params = scenario.mechanism, scenario.path, scenario.law, scenario.dynamics
+    else:
+        mech, path, law, result = asym_run
+        params = _rigid_with_gravity(mech)
+    st = _states(mech, path, law, result.q)
+    args = [st[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")]
+    reduced = jax.jit(jax.vmap(lambda *a: reduced_dynamics(mech, params, *a)))(*args)
+    full = jax.jit(jax.vmap(lambda *a: constrained_dynamics(mech, params, *a)))(*args)
+    regular = np.asarray(reduced["cond_dk"]) < 1e2
+    assert regular.sum() > 100
+    tau, tau_full = np.asarray(reduced["tau"])[regular], np.asarray(full["tau"])[regular]
+    scale = np.max(np.abs(tau_full), axis=1, keepdims=True)
+    assert np.all(scale > 0)
+    np.testing.assert_array_less(np.abs(tau - tau_full) / scale, 1e-10)
+
+
+def test_distributed_output_mass_gives_the_same_torque(asym_run):
+    mech, path, law, result = asym_run
+    params = _rigid_with_gravity(mech)
+    own = dataclasses.replace(params, distribute_output=False)
+    a = trajectory_dynamics(mech, params, path, law, result.q)
+    b = trajectory_dynamics(mech, own, path, law, result.q)
+    regular = _regular(a)
+    scale = np.max(np.abs(a["tau"][regular]))
+    np.testing.assert_allclose(a["tau"][regular], b["tau"][regular], rtol=0, atol=1e-11 * scale)
+    # the multipliers differ: the output body has its own equation in one of them
+    assert np.max(np.abs(a["w_a"][regular] - b["w_a"][regular])) > 1e-6 * np.max(np.abs(a["w_a"][regular]))
+
+
+def test_passive_rates_from_12_equal_derivative_of_geometry(asym_run):
+    mech, path, law, result = asym_run
+
+    def geometric(u):
+        return joint_coordinates(mech, path.point(u[0]), u[1:])
+
+    def both(u):
+        dq = velocity(mech, path, law, u)
+        _, d_geo = jax.jvp(geometric, (u,), (dq,))
+        return d_geo, chain_state(mech, path, law, u)["dphi"]
+
+    d_geo, d_12 = (np.asarray(v) for v in jax.jit(jax.vmap(both))(jnp.asarray(result.q)))
+    np.testing.assert_allclose(d_12, d_geo, rtol=1e-10, atol=1e-10 * np.abs(d_geo).max())
+
+
+def test_exact_accelerations_agree_with_numerical_differentiation(asym_run):
+    mech, path, law, _ = asym_run
+    q0 = start_state(mech, path, 0.0, working_mode=[1, -1])
+    errors = []
+    for step in (0.01, 0.005):
+        result = scpm.simulate(mech, path, law, q0, duration=2.0, step=step)
+        exact = trajectory_dynamics(mech, _rigid_with_gravity(mech), path, law, result.q)
+        numeric = trajectory_dynamics(
+            mech, _rigid_with_gravity(mech), path, law, result.q, derivatives="numerical", t=result.t
+        )
+        inner = slice(2, -2)
+        regular = _regular(exact, 1e2)[inner]
+        errors.append(np.max(np.abs(exact["ddtheta_p"][inner] - numeric["ddtheta_p"][inner])[regular]))
+        assert np.max(np.abs(exact["tau"][inner] - numeric["tau"][inner])[regular]) < 1e-2 * np.max(np.abs(exact["tau"]))
+    assert 3.0 < errors[0] / errors[1] < 5.0, "central differences: second order in the step"
+
+
+def test_torque_peaks_at_the_dual_self_motion(fig2):
+    scenario, result = fig2
+    tau = np.max(np.abs(result["tau"]), axis=1)
+    assert np.all(np.isfinite(result["tau"]))
+    peak = int(np.argmax(tau))
+    dual = [e for e in result.events if e.kind.value == "dual_self_motion"]
+    assert min(abs(result.t[peak] - e.t) for e in dual) <= 0.011
+    assert tau[peak] > 1e4
+    assert tau[peak] > 1e3 * np.median(tau)
+    assert result["ill_conditioned"][peak]
+    for e in dual:
+        assert e.dynamics["torque_verdict"] == "torque_infeasible"
+        np.testing.assert_allclose(np.abs(e.dynamics["kernel"]), [1.0, 0.0], atol=1e-6)
+
+
+def test_aligned_rods_on_the_vertical_line_are_torque_consistent():
+    mech = scpm.FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.12, 1.12))
+    path = scpm.LinePath.create([0.0, 0.0], [0.0, 1.0])
+    law = scpm.NaturalMotion.create(1.0)
+    q0 = start_state(mech, path, -0.5, working_mode=[-1, 1])
+    params = mech.dynamic_parameters()
+    result = with_dynamics(scpm.simulate(mech, path, law, q0, duration=5.0), mech, params, path, law)
+    aligned = [e for e in result.events if e.kind.value == "dk_masked" and abs(abs(e.x[1]) - 1.12) < 1e-6]
+    assert len(aligned) == 1
+    event = aligned[0]
+    np.testing.assert_allclose(np.cos(event.theta_a), [-1.0, 1.0], atol=1e-6)  # -pi and 0
+    assert event.dynamics["torque_verdict"] == "torque_consistent"
+    # the torque is smooth across it: no spike in the samples around the event
+    k = int(round(event.t / 0.01))
+    window = result["tau"][k - 10 : k + 11]
+    assert np.max(np.abs(np.diff(window, axis=0))) < 0.2 * np.max(np.abs(result["tau"][: 3 * k]))
+    assert np.max(np.abs(window)) <= 2.0 * np.max(np.abs(window[[0, -1]]))
+
+
+def test_dual_self_motion_crossing_is_torque_infeasible():
+    mech = scpm.FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.12, 1.12))
+    path = scpm.LinePath.create([0.0, 0.0], [0.0, 1.0])
+    law = scpm.NaturalMotion.create(1.0)
+    q0 = start_state(mech, path, -0.5, working_mode=[1, -1])
+    result = with_dynamics(scpm.simulate(mech, path, law, q0, duration=5.0), mech, mech.dynamic_parameters(), path, law)
+    dual = [e for e in result.events if e.kind.value == "dual_self_motion"]
+    assert len(dual) == 1 and dual[0].contact == "crossing"
+    assert dual[0].dynamics["torque_verdict"] == "torque_infeasible"
+    assert np.all(np.isfinite(result["tau"]))
+
+
+DEMO = bundled_scenario("demo").read_text()
+
+
+@pytest.mark.parametrize(
+    ("replace", "field"),
+    [
+        (("output_mass = 1.0", "output_mass = -1.0"), "dynamics.output_mass:"),
+        (("elbow_masses = [0.01, 0.01]", "elbow_masses = [0.01]"), "dynamics.elbow_masses:"),
+        (("gravity = [0.0, 0.0]", "gravity = [0.0, 0.0, 1.0]"), "dynamics.gravity:"),
+        (("gravity = [0.0, 0.0]", "gravty = [0.0, 0.0]"), "dynamics.gravty:"),
+        (("gravity = [0.0, 0.0]", 'gravity = [0.0, 0.0]\nderivatives = "spline"'), "dynamics.derivatives:"),
+    ],
+)
+def test_bad_dynamics_keys_name_the_field(replace, field):
+    with pytest.raises(ScenarioError, match=f"^{field}"):
+        parse_scenario(tomllib.loads(DEMO.replace(*replace)))
