@@ -75,6 +75,20 @@ def test_demo_writes_figure(tmp_path):
     for name in ("trajectory.npz", "trajectory.csv", "events.json", "trajectory.png"):
         assert (tmp_path / "demo" / name).stat().st_size > 0
     assert (tmp_path / "demo" / "trajectory.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the demo has the paper's masses: torques and verdicts come with it
+    data = np.load(tmp_path / "demo" / "trajectory.npz")
+    n_samples = len(data["t"])
+    for name, shape in {"tau": (n_samples, 2), "w_a": (n_samples, 2), "cond_dk": (n_samples,),
+                        "ill_conditioned": (n_samples,), "dtheta_p": (n_samples, 2), "ddtheta_p": (n_samples, 2)}.items():
+        assert data[name].shape == shape, name
+    assert np.all(np.isfinite(data["tau"]))
+    events = json.loads((tmp_path / "demo" / "events.json").read_text())
+    dk_events = [e for e in events if e["source"] in ("dk", "dk+ik")]
+    assert dk_events
+    for event in dk_events:
+        assert event["torque_verdict"] in ("torque_consistent", "torque_infeasible")
+        assert len(event["kernel"]) == 2 and np.isfinite(event["consistency_residual"])
+    assert {e["torque_verdict"] for e in dk_events if e["kind"] == "dual_self_motion"} == {"torque_infeasible"}
 
 
 BAD_INPUTS = {

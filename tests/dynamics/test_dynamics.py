@@ -48,6 +48,16 @@ def asym_run():
     return mech, path, law, scpm.simulate(mech, path, law, q0, duration=4.0)
 
 
+@pytest.fixture(params=["paper_masses", "rigid_links_gravity"])
+def model(request, fig2, asym_run):
+    """(mech, path, law, params, result): the paper's five-bar, and one with rigid links and gravity."""
+    if request.param == "paper_masses":
+        scenario, result = fig2
+        return scenario.mechanism, scenario.path, scenario.law, scenario.dynamics, result
+    mech, path, law, result = asym_run
+    return mech, path, law, _rigid_with_gravity(mech), result
+
+
 def _regular(out, limit=1e2):
     return out["cond_dk"] < limit
 
@@ -71,14 +81,8 @@ def _energy_rate_and_power(mech, params, path, law, q):
     return np.asarray(rate), np.asarray(power)
 
 
-@pytest.mark.parametrize("case", ["paper_masses", "rigid_links_gravity"])
-def test_energy_balance(case, fig2, asym_run):
-    if case == "paper_masses":
-        scenario, result = fig2
-        mech, path, law, params = scenario.mechanism, scenario.path, scenario.law, scenario.dynamics
-    else:
-        mech, path, law, result = asym_run
-        params = _rigid_with_gravity(mech)
+def test_energy_balance(model):
+    mech, path, law, params, result = model
     out = trajectory_dynamics(mech, params, path, law, result.q)
     regular = _regular(out)
     assert regular.sum() > 100
@@ -88,14 +92,8 @@ def test_energy_balance(case, fig2, asym_run):
     np.testing.assert_allclose(power, rate, rtol=0, atol=1e-8 * scale)
 
 
-@pytest.mark.parametrize("case", ["paper_masses", "rigid_links_gravity"])
-def test_reduced_solution_equals_constrained_formulation(case, fig2, asym_run):
-    if case == "paper_masses":
-        scenario, result = fig2
-        mech, path, law, params = scenario.mechanism, scenario.path, scenario.law, scenario.dynamics
-    else:
-        mech, path, law, result = asym_run
-        params = _rigid_with_gravity(mech)
+def test_reduced_solution_equals_constrained_formulation(model):
+    mech, path, law, params, result = model
     st = _states(mech, path, law, result.q)
     args = [st[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")]
     reduced = jax.jit(jax.vmap(lambda *a: reduced_dynamics(mech, params, *a)))(*args)

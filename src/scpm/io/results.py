@@ -92,10 +92,13 @@ def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str
 
 def format_events(result: SimulationResult) -> str:
     """A plain-text table of the events, one line each."""
-    lines = [f"{'t [s]':>12}  {'kind':<20}  {'contact':<9}  {'s':>10}  x"]
+    has_torque = any(e.dynamics for e in result.events)
+    header = f"{'t [s]':>12}  {'kind':<20}  {'contact':<9}  {'s':>10}  {'x':<24}  " + ("torque" if has_torque else "")
+    lines = [header.rstrip()]
     for e in result.events:
-        x = ", ".join(f"{v:+.6f}" for v in e.x)
-        lines.append(f"{e.t:12.6f}  {e.kind.value:<20}  {e.contact:<9}  {e.s:+10.6f}  ({x})")
+        x = "(" + ", ".join(f"{v:+.6f}" for v in e.x) + ")"
+        verdict = (e.dynamics or {}).get("torque_verdict", "")
+        lines.append(f"{e.t:12.6f}  {e.kind.value:<20}  {e.contact:<9}  {e.s:+10.6f}  {x:<24}  {verdict}".rstrip())
     if not result.events:
         lines.append("(no singularity events)")
     return "\n".join(lines)
