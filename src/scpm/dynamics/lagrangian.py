@@ -17,13 +17,13 @@ import jax.numpy as jnp
 from jax import Array
 
 from scpm.dynamics.parameters import DynamicParameters
-from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.base import Mechanism, cos_sin
 
 
 def _rotate(rotation: Array, vector: Array) -> Array:
     """Apply a planar angle (shape ()) or a rotation matrix (3, 3) to a vector."""
     if rotation.ndim == 0:
-        c, s = jnp.cos(rotation), jnp.sin(rotation)
+        c, s = cos_sin(rotation)
         return jnp.stack([c * vector[0] - s * vector[1], s * vector[0] + c * vector[1]])
     return rotation @ vector
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 import abc
 from typing import ClassVar
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
@@ -101,6 +103,24 @@ class Mechanism(abc.ABC):
     @abc.abstractmethod
     def validate(self) -> None:
         """Raise ``ValueError("field: reason")`` for non-physical parameters."""
+
+
+@jax.custom_jvp
+def cos_sin(angle: Array) -> tuple[Array, Array]:
+    """(cos angle, sin angle), whose derivatives reuse the same two values.
+
+    JAX's own rules evaluate a fresh sin for d cos and a fresh cos for d sin; under the
+    nested forward-mode derivatives of the SC flow that multiplies the transcendental
+    work of every step (30 % of the RK4 step's time for the five-bar).
+    """
+    return jnp.cos(angle), jnp.sin(angle)
+
+
+@cos_sin.defjvp
+def _cos_sin_jvp(primals, tangents):
+    (angle,), (d_angle,) = primals, tangents
+    c, s = cos_sin(angle)
+    return (c, s), (-s * d_angle, c * d_angle)
 
 
 def check_positive_lengths(name: str, values: Array, count: int) -> None:

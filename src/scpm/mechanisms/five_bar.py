@@ -20,7 +20,7 @@ from jax import Array
 
 from scpm._pytree import pytree_dataclass
 from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
-from scpm.mechanisms.base import Mechanism, check_positive_lengths
+from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin
 
 
 def _cross(u: Array, v: Array) -> Array:
@@ -79,8 +79,7 @@ class FiveBar(Mechanism):
 
     def elbows(self, theta_a: Array) -> Array:
         """Elbows B_i, shape (2, 2) [m]."""
-        direction = jnp.stack([jnp.cos(theta_a), jnp.sin(theta_a)], axis=-1)
-        return self.base_points() + self.l[:, None] * direction
+        return self.base_points() + self.l[:, None] * jnp.stack(cos_sin(theta_a), axis=-1)
 
     # -- Mechanism protocol -----------------------------------------------------
     def constraint(self, x: Array, theta_a: Array) -> Array:
@@ -150,21 +149,20 @@ class FiveBar(Mechanism):
         """
         theta_a, theta_p = phi_i[0], phi_i[1]
         base = self.base_points()[i]
-        elbow = base + self.l[i] * jnp.stack([jnp.cos(theta_a), jnp.sin(theta_a)])
+        elbow = base + self.l[i] * jnp.stack(cos_sin(theta_a))
         rod = x - elbow
-        psi = theta_a + theta_p
-        along = jnp.stack([jnp.cos(psi), jnp.sin(psi)])
+        along = jnp.stack(cos_sin(theta_a + theta_p))
         return jnp.stack([jnp.sum(rod**2) - self.m[i] ** 2, _cross(along, rod)])
 
     def sub_chain_output(self, i: int, phi_i: Array) -> Array:
         """Output point reached through leg i: B_i + m_i (cos psi, sin psi)."""
         origins, angles = self.link_frames(i, phi_i)
-        return origins[1] + self.m[i] * jnp.stack([jnp.cos(angles[1]), jnp.sin(angles[1])])
+        return origins[1] + self.m[i] * jnp.stack(cos_sin(angles[1]))
 
     def link_frames(self, i: int, phi_i: Array) -> tuple[Array, Array]:
         """Arm frame at A_i and rod frame at B_i, x axes along the links: origins (2, 2), angles (2,)."""
         base = self.base_points()[i]
-        elbow = base + self.l[i] * jnp.stack([jnp.cos(phi_i[0]), jnp.sin(phi_i[0])])
+        elbow = base + self.l[i] * jnp.stack(cos_sin(phi_i[0]))
         return jnp.stack([base, elbow]), jnp.stack([phi_i[0], phi_i[0] + phi_i[1]])
 
     def output_frame(self, x: Array) -> tuple[Array, Array]:
