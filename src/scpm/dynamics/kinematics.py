@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from scpm._linalg import solve_small
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.integrator import velocity
@@ -46,7 +47,7 @@ def passive_rates(mech: Mechanism, x: Array, dx: Array, phi: Array, dtheta_a: Ar
     rows = []
     for i in range(mech.n):
         blocks = closure_partition(mech, i, x, phi[i])
-        rows.append(jnp.linalg.solve(blocks["J_pp"], -(blocks["J_xp"] @ dx + blocks["j_ap"] * dtheta_a[i])))
+        rows.append(solve_small(blocks["J_pp"], -(blocks["J_xp"] @ dx + blocks["j_ap"] * dtheta_a[i])))
     return jnp.stack(rows)
 
 

@@ -19,9 +19,10 @@ singularity (20) is singular; it stays solvable, and the torque finite, exactly 
 its right-hand side r = d_x - h is orthogonal to the kernel vector t of D_x f
 (D_x f t = 0): the consistency condition t^T r = 0.
 
-(20) is solved through the SVD with Tikhonov damping at ``RCOND`` times the largest
-singular value, so the torque is always a finite number; samples with cond(D_x f)
-above ``ILL_CONDITIONED`` are flagged.
+(20) is solved with Tikhonov damping at about ``RCOND`` times the largest singular
+value of D_x f, so the torque is always a finite number; samples with cond(D_x f)
+above ``ILL_CONDITIONED`` are flagged. All solves are unrolled arithmetic
+(``scpm._linalg``): LAPACK calls, one per small matrix, would cost more than the maths.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax import Array
 
+from scpm._linalg import det_small, solve_small, solve_spd, symmetric_eigen
 from scpm.dynamics.kinematics import closure_partition
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy
 from scpm.dynamics.parameters import DynamicParameters
@@ -76,7 +78,7 @@ def reduced_dynamics(
         energy = lambda u, du, i=i: chain_energy(mech, params, i, u, du)  # noqa: E731
         d_i = generalized_forces(energy, phi[i], dphi[i], ddphi[i])
         blocks = closure_partition(mech, i, x, phi[i])
-        w_pi = jnp.linalg.solve(blocks["J_pp"].T, d_i[1:])  # (17)
+        w_pi = solve_small(blocks["J_pp"].T, d_i[1:])  # (17)
         d_a.append(d_i[0] - blocks["j_ap"] @ w_pi)  # (19)
         d_p.append(d_i[1:])
         w_p.append(w_pi)
@@ -87,13 +89,22 @@ def reduced_dynamics(
     d_x = generalized_forces(lambda u, du: output_energy(mech, params, u, du), x, dx, ddx)
     rhs = d_x - h
 
-    # (D_x f)^T w_a = rhs with D_x f = V S U^T, so (D_x f)^T = U S V^T.
-    u, sigma, vt = jnp.linalg.svd(d_x_f.T)
-    damping = RCOND * sigma[0]
-    w_a = vt.T @ (sigma / (sigma**2 + damping**2) * (u.T @ rhs))
-    kernel = u[:, -1]
+    # (20) with Tikhonov damping: w_a = argmin |D_x f^T w - rhs|^2 + damping^2 |w|^2.
+    gram = d_x_f @ d_x_f.T
+    damping2 = (RCOND**2) * jnp.trace(gram)
+    w_a = solve_spd(gram + damping2 * jnp.eye(n, dtype=x.dtype), d_x_f @ rhs)
     tau = d_a - j_aa * w_a  # (19)
-    cond = sigma[0] / jnp.maximum(sigma[-1], jnp.finfo(x.dtype).tiny)
+
+    # Kernel and conditioning of D_x f from the eigenvectors of D_x f^T D_x f; the
+    # smallest singular value from the determinant, which float64 resolves to
+    # eps * sigma_max (the eigenvalue would stop at sqrt(eps) * sigma_max).
+    eigenvalues, eigenvectors = symmetric_eigen(d_x_f.T @ d_x_f)
+    smallest = jnp.argmin(eigenvalues)
+    others = jnp.where(jnp.arange(n) == smallest, 1.0, jnp.sqrt(jnp.maximum(eigenvalues, 0.0)))
+    sigma_max = jnp.sqrt(jnp.max(eigenvalues))
+    sigma_min = jnp.abs(det_small(d_x_f)) / jnp.maximum(jnp.prod(others), jnp.finfo(x.dtype).tiny)
+    kernel = eigenvectors[:, smallest]
+    cond = sigma_max / jnp.maximum(sigma_min, jnp.finfo(x.dtype).tiny)
     return {
         "tau": tau,
         "w_a": w_a,
@@ -103,7 +114,7 @@ def reduced_dynamics(
         "h": h,
         "rhs": rhs,
         "cond_dk": cond,
-        "sigma_min_dk": sigma[-1],
+        "sigma_min_dk": sigma_min,
         "d_theta_f": j_aa,
         "kernel": kernel,
         "consistency": kernel @ rhs,

@@ -22,6 +22,7 @@ import numpy as np
 from jax import Array
 
 from scpm._cache import cached_jit
+from scpm._linalg import solve_spd
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.nullspace import (
@@ -66,34 +67,13 @@ def stationary_measure(mech: Mechanism, path: Path, q: Array) -> Array:
     )
 
 
-def solve_spd(matrix: Array, rhs: Array) -> Array:
-    """Solve matrix @ x = rhs for a small symmetric positive definite matrix.
-
-    An LDL^T factorisation unrolled over the static size: plain arithmetic that XLA
-    fuses into the surrounding loop, where ``jnp.linalg.solve`` would call LAPACK and
-    keep XLA:CPU from compiling the integration loop natively (8x slower per step).
-    """
-    size = matrix.shape[0]
-    lower = [[None] * size for _ in range(size)]
-    diagonal = [None] * size
-    for j in range(size):
-        diagonal[j] = matrix[j, j] - sum(lower[j][m] ** 2 * diagonal[m] for m in range(j))
-        for i in range(j + 1, size):
-            lower[i][j] = (matrix[i, j] - sum(lower[i][m] * lower[j][m] * diagonal[m] for m in range(j))) / diagonal[j]
-    forward = []
-    for i in range(size):
-        forward.append(rhs[i] - sum(lower[i][m] * forward[m] for m in range(i)))
-    solution = [None] * size
-    for i in reversed(range(size)):
-        solution[i] = forward[i] / diagonal[i] - sum(lower[m][i] * solution[m] for m in range(i + 1, size))
-    return jnp.stack(solution)
-
-
 def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 1) -> Array:
     """Minimum-norm Gauss-Newton steps q <- q - D_q h^T (D_q h D_q h^T)^-1 h(q).
 
     A relative damping of 1e-14 keeps the solve finite where D_q h loses rank
-    (stationary points); elsewhere it changes nothing at float64 precision.
+    (stationary points); elsewhere it changes nothing at float64 precision. The solve
+    is an unrolled LDL^T: a LAPACK call would keep XLA:CPU from compiling the
+    integration loop natively (8x slower per step).
     """
     for _ in range(iterations):
         jac, residual = closure_and_jacobian(mech, path, q)

@@ -1,0 +1,91 @@
+"""Small dense linear algebra, unrolled over static sizes (n <= 6 in scpm).
+
+XLA:CPU sends ``jnp.linalg`` calls to LAPACK one small matrix at a time; the calls cost
+more than the arithmetic for 1x1 to 6x6 systems and keep loops from compiling
+natively. These versions are plain arithmetic that XLA fuses.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import Array
+
+
+def solve_spd(matrix: Array, rhs: Array) -> Array:
+    """Solve matrix @ x = rhs for a symmetric positive definite matrix, by LDL^T."""
+    size = matrix.shape[0]
+    lower = [[None] * size for _ in range(size)]
+    diagonal = [None] * size
+    for j in range(size):
+        diagonal[j] = matrix[j, j] - sum(lower[j][m] ** 2 * diagonal[m] for m in range(j))
+        for i in range(j + 1, size):
+            lower[i][j] = (matrix[i, j] - sum(lower[i][m] * lower[j][m] * diagonal[m] for m in range(j))) / diagonal[j]
+    forward = []
+    for i in range(size):
+        forward.append(rhs[i] - sum(lower[i][m] * forward[m] for m in range(i)))
+    solution = [None] * size
+    for i in reversed(range(size)):
+        solution[i] = forward[i] / diagonal[i] - sum(lower[m][i] * solution[m] for m in range(i + 1, size))
+    return jnp.stack(solution)
+
+
+def _eliminate(matrix: Array, rhs: Array | None):
+    """Gaussian elimination with partial pivoting: (upper rows, reduced rhs, det sign)."""
+    size = matrix.shape[0]
+    rows = [matrix[i] for i in range(size)]
+    values = [rhs[i] for i in range(size)] if rhs is not None else None
+    sign = jnp.ones((), dtype=matrix.dtype)
+    for j in range(size):
+        for i in range(j + 1, size):  # bubble the largest pivot candidate up to row j
+            swap = jnp.abs(rows[i][j]) > jnp.abs(rows[j][j])
+            rows[i], rows[j] = jnp.where(swap, rows[j], rows[i]), jnp.where(swap, rows[i], rows[j])
+            if values is not None:
+                values[i], values[j] = jnp.where(swap, values[j], values[i]), jnp.where(swap, values[i], values[j])
+            sign = jnp.where(swap, -sign, sign)
+        for i in range(j + 1, size):
+            factor = rows[i][j] / rows[j][j]
+            rows[i] = rows[i] - factor * rows[j]
+            if values is not None:
+                values[i] = values[i] - factor * values[j]
+    return rows, values, sign
+
+
+def solve_small(matrix: Array, rhs: Array) -> Array:
+    """Solve matrix @ x = rhs for a small nonsingular square matrix."""
+    size = matrix.shape[0]
+    rows, values, _ = _eliminate(matrix, rhs)
+    solution = [None] * size
+    for i in reversed(range(size)):
+        solution[i] = (values[i] - sum(rows[i][m] * solution[m] for m in range(i + 1, size))) / rows[i][i]
+    return jnp.stack(solution)
+
+
+def det_small(matrix: Array) -> Array:
+    """Determinant of a small square matrix (accurate to round-off of the row norms' product)."""
+    rows, _, sign = _eliminate(matrix, None)
+    out = sign
+    for i in range(matrix.shape[0]):
+        out = out * rows[i][i]
+    return out
+
+
+def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Array]:
+    """Eigenvalues (unsorted) and eigenvectors (columns) of a small symmetric matrix.
+
+    Cyclic Jacobi rotations; one rotation is exact for 2 x 2, and the default number of
+    sweeps reaches float64 round-off for the sizes scpm meets.
+    """
+    size = matrix.shape[0]
+    sweeps = (1 if size <= 2 else 6) if sweeps is None else sweeps
+    a = matrix
+    vectors = jnp.eye(size, dtype=matrix.dtype)
+    for _ in range(sweeps):
+        for p in range(size):
+            for q in range(p + 1, size):
+                angle = 0.5 * jnp.arctan2(2.0 * a[p, q], a[q, q] - a[p, p])
+                c, s = jnp.cos(angle), jnp.sin(angle)
+                rotation = jnp.eye(size, dtype=matrix.dtype)
+                rotation = rotation.at[p, p].set(c).at[q, q].set(c).at[p, q].set(s).at[q, p].set(-s)
+                a = rotation.T @ a @ rotation
+                vectors = vectors @ rotation
+    return jnp.diagonal(a), vectors
