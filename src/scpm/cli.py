@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
+import threading
 import time
 from importlib import resources
 from pathlib import Path as FilePath
@@ -31,12 +33,18 @@ def _simulate_and_write(scenario_file: FilePath, out: FilePath, *, go_on: bool, 
     from scpm.io.results import format_events, write_results
     from scpm.io.scenario import load_scenario, run_scenario
 
+    if figure:
+        # matplotlib's import (~0.6 s) overlaps the simulation, which mostly runs in XLA
+        # with the GIL released.
+        plotting = threading.Thread(target=importlib.import_module, args=("scpm.plotting",), daemon=True)
+        plotting.start()
     scenario = load_scenario(scenario_file)
     started = time.perf_counter()
     result = run_scenario(scenario, stop_at_stationary=False if go_on else None)
     elapsed = time.perf_counter() - started
     files = write_results(result, out)
     if figure:
+        plotting.join()
         from scpm.plotting import trajectory_figure
 
         files["trajectory.png"] = trajectory_figure(
