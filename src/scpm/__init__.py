@@ -28,7 +28,7 @@ import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 
-from scpm.mechanisms import FiveBar, Mechanism  # noqa: E402
+from scpm.mechanisms import FiveBar, Mechanism, ThreeRRR  # noqa: E402
 from scpm.paths import CustomPath, LinePath, Path  # noqa: E402
 from scpm.sc import (  # noqa: E402
     Event,
@@ -61,6 +61,7 @@ __all__ = [
     "SimulationResult",
     "SpeedLaw",
     "Status",
+    "ThreeRRR",
     "augmented_jacobian",
     "find_events",
     "load_scenario",
