@@ -32,8 +32,11 @@ class Mechanism(abc.ABC):
     n : int
         Degrees of freedom of the output link = number of sub-chains = number of
         active joints.
+    k : int
+        Joints per sub-chain: one active, k - 1 passive (paper section 4.1).
     n_p : int
-        Total number of passive joint coordinates over all sub-chains.
+        Total number of passive joint coordinates, n (k - 1), ordered sub-chain by
+        sub-chain.
     kind : str
         Name used in scenario files (``[mechanism] kind = ...``).
     parameter_names : tuple of str
@@ -41,6 +44,7 @@ class Mechanism(abc.ABC):
     """
 
     n: ClassVar[int]
+    k: ClassVar[int]
     n_p: ClassVar[int]
     kind: ClassVar[str]
     parameter_names: ClassVar[tuple[str, ...]]
@@ -98,7 +102,36 @@ class Mechanism(abc.ABC):
 
     @abc.abstractmethod
     def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
-        """Points to draw the mechanism: a list of polylines, each shape (k, dim) in m."""
+        """Points to draw the mechanism: a list of polylines, each shape (points, dim) in m."""
+
+    # -- sub-chains, for the dynamics (section 4) ------------------------------------
+    @abc.abstractmethod
+    def sub_chain_closure(self, i: int, x: Array, phi_i: Array) -> Array:
+        """Closure phi_i(x, phi_i) of sub-chain i, eq. (11); shape (k,).
+
+        phi_i = [theta_ai, theta_pi]. The first row must be f_i(x, theta_ai), free of the
+        passive joints, so that D_phi phi_i has the partition (14); the passive block
+        J_pp must be nonsingular at regular configurations.
+        """
+
+    @abc.abstractmethod
+    def sub_chain_output(self, i: int, phi_i: Array) -> Array:
+        """Output coordinates reached through sub-chain i's forward kinematics; shape (n,)."""
+
+    @abc.abstractmethod
+    def link_frames(self, i: int, phi_i: Array) -> tuple[Array, Array]:
+        """Frames of sub-chain i's k links: origins (k, d) [m] and rotations, (k,) planar angles or (k, 3, 3)."""
+
+    @abc.abstractmethod
+    def output_frame(self, x: Array) -> tuple[Array, Array]:
+        """Frame of the output link at x: origin (d,) [m] and rotation (planar angle or (3, 3))."""
+
+    @abc.abstractmethod
+    def dynamic_parameters(self, **parameters):
+        """:class:`scpm.dynamics.parameters.DynamicParameters` from plain numbers.
+
+        Its keyword names are the keys of the scenario's ``[dynamics]`` table.
+        """
 
     @abc.abstractmethod
     def validate(self) -> None:
