@@ -20,6 +20,7 @@ import jax
 
 _folder: Path | None = None
 _loaded: dict[str, object] = {}
+_keys: dict[tuple, str] = {}
 
 
 def enable(folder: str | os.PathLike) -> None:
@@ -43,8 +44,8 @@ def _source_digest() -> str:
 def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = ()):
     """``jax.jit`` whose traces persist across processes once :func:`enable` is called.
 
-    Positional arguments are pytrees of arrays; keyword arguments named in
-    ``static_argnames`` are static. Anything the export cannot handle falls back to
+    Positional and keyword arguments are pytrees of arrays, except the keywords named in
+    ``static_argnames``, which are static. Anything the export cannot handle falls back to
     the plain jitted function.
     """
     if fn is None:
@@ -52,17 +53,22 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = ()):
     jitted = jax.jit(fn, static_argnames=static_argnames)
 
     @functools.wraps(fn)
-    def call(*args, **static):
+    def call(*args, **kwargs):
         if _folder is None:
-            return jitted(*args, **static)
-        leaves, treedef = jax.tree_util.tree_flatten(args)
+            return jitted(*args, **kwargs)
+        static = {k: v for k, v in kwargs.items() if k in static_argnames}
+        dynamic = {k: v for k, v in kwargs.items() if k not in static_argnames}
+        leaves, treedef = jax.tree_util.tree_flatten((args, dynamic))
         leaves = [jax.numpy.asarray(leaf) for leaf in leaves]
-        signature = repr((fn.__module__, fn.__qualname__, sorted(static.items()), treedef,
-                          [(leaf.shape, str(leaf.dtype)) for leaf in leaves]))
-        key = hashlib.sha256((_source_digest() + signature).encode()).hexdigest()[:32]
+        shapes = tuple((leaf.shape, str(leaf.dtype)) for leaf in leaves)
+        memo = (treedef, shapes, tuple(sorted(static.items())))
+        key = _keys.get(memo)
+        if key is None:
+            signature = repr((fn.__module__, fn.__qualname__, memo))
+            key = _keys[memo] = hashlib.sha256((_source_digest() + signature).encode()).hexdigest()[:32]
         exported = _loaded.get(key) or _load_or_export(key, jitted, treedef, leaves, static)
         if exported is None:
-            return jitted(*args, **static)
+            return jitted(*args, **kwargs)
         return exported.call(*leaves)
 
     call.lower = jitted.lower
@@ -78,7 +84,10 @@ def _load_or_export(key, jitted, treedef, leaves, static):
         if file.exists():
             exported = export.deserialize(bytearray(file.read_bytes()))
         else:
-            flat = lambda *values: jitted(*jax.tree_util.tree_unflatten(treedef, values), **static)  # noqa: E731
+            def flat(*values):
+                args, dynamic = jax.tree_util.tree_unflatten(treedef, values)
+                return jitted(*args, **dynamic, **static)
+
             exported = export.export(jax.jit(flat))(*leaves)
             file.parent.mkdir(parents=True, exist_ok=True)
             tmp = file.with_suffix(f".{os.getpid()}.tmp")

@@ -79,7 +79,7 @@ def _from_states(mech, params, x, dx, ddx, phi, dphi, ddphi):
     return out
 
 
-_CHUNK = 256  # one batch shape: each compiled function is traced once, whatever N
+_CHUNK = 1024  # one batch shape: each compiled function is traced once, whatever N
 
 
 def _in_chunks(func, states: np.ndarray) -> dict[str, np.ndarray]:

@@ -1,0 +1,45 @@
+"""The persistent trace cache gives the same results as plain jit, across processes."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from scpm import _cache
+from scpm.cli import bundled_scenario
+from scpm.io.scenario import load_scenario, run_scenario
+
+
+@pytest.fixture
+def cache_folder(tmp_path):
+    previous = _cache._folder
+    _cache.enable(tmp_path)
+    yield tmp_path
+    _cache._folder = previous
+    _cache._loaded.clear()
+    _cache._keys.clear()
+
+
+def test_cached_run_equals_plain_run(cache_folder):
+    scenario = load_scenario(bundled_scenario("demo"))
+    cached = run_scenario(scenario)
+    assert list((cache_folder / "traces").glob("*.bin")), "traces were exported"
+    _cache._folder = None
+    plain = run_scenario(scenario)
+    for name in ("x", "theta_a", "null_vector", "tau"):
+        np.testing.assert_array_equal(cached[name], plain[name])
+    assert [e.kind for e in cached.events] == [e.kind for e in plain.events]
+
+
+def test_a_second_process_loads_the_traces(tmp_path):
+    code = (
+        "import sys, numpy as np; from scpm import _cache; _cache.enable(sys.argv[1]);"
+        "from scpm.cli import bundled_scenario; from scpm.io.scenario import load_scenario, run_scenario;"
+        "r = run_scenario(load_scenario(bundled_scenario('demo'))); print(repr(float(np.abs(r['tau']).sum())))"
+    )
+    first = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)
+    traces = sorted(p.name for p in (tmp_path / "traces").glob("*.bin"))
+    second = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)
+    assert first.stdout == second.stdout
+    assert sorted(p.name for p in (tmp_path / "traces").glob("*.bin")) == traces, "nothing re-exported"
