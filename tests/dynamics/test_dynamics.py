@@ -1,6 +1,7 @@
 """Dynamics under the SC parameterization, each quantity checked by an independent route."""
 
 import dataclasses
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -9,10 +10,10 @@ import pytest
 
 import scpm
 from scpm.cli import bundled_scenario
-from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
+from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dynamics
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates
-from scpm.dynamics.reduced import mechanical_energy, reduced_dynamics
+from scpm.dynamics.reduced import reduced_dynamics
 from scpm.io.scenario import ScenarioError, load_scenario, parse_scenario, run_scenario, start_state
 from scpm.sc.integrator import velocity
 
@@ -67,17 +68,7 @@ def _states(mech, path, law, q):
 
 
 def _energy_rate_and_power(mech, params, path, law, q):
-    def energy(u):
-        st = chain_state(mech, path, law, u)
-        return mechanical_energy(mech, params, st["x"], st["dx"], st["phi"], st["dphi"])
-
-    def one(u):
-        _, rate = jax.jvp(energy, (u,), (velocity(mech, path, law, u),))
-        st = chain_state(mech, path, law, u)
-        tau = reduced_dynamics(mech, params, st["x"], st["dx"], st["ddx"], st["phi"], st["dphi"], st["ddphi"])["tau"]
-        return rate, jnp.dot(tau, st["dphi"][:, 0])
-
-    rate, power = jax.jit(jax.vmap(one))(jnp.asarray(q))
+    rate, power = jax.jit(jax.vmap(partial(energy_balance, mech, params, path, law)))(jnp.asarray(q))
     return np.asarray(rate), np.asarray(power)
 
 

@@ -10,6 +10,7 @@ Run with ``-s`` to see the events found on the Figure 8 path.
 from __future__ import annotations
 
 import itertools
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -20,13 +21,12 @@ import tomllib
 
 import scpm
 from scpm import ThreeRRR
-from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
+from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dynamics
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates
-from scpm.dynamics.reduced import mechanical_energy, reduced_dynamics
+from scpm.dynamics.reduced import reduced_dynamics
 from scpm.io.scenario import ScenarioError, parse_scenario, start_state
 from scpm.mechanisms.three_rrr import equilateral_triangle
-from scpm.sc.integrator import velocity
 from scpm.sc.nullspace import augmented_jacobian, closure, null_vector, null_vector_minors, output_jacobian
 
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=3)]
@@ -529,17 +529,7 @@ def model(request, paper, fig8, asym_run):
 
 @jax.jit
 def _energy_rate_and_power(mech, params, path, law, q):
-    def energy(u):
-        st = chain_state(mech, path, law, u)
-        return mechanical_energy(mech, params, st["x"], st["dx"], st["phi"], st["dphi"])
-
-    def one(u):
-        _, rate = jax.jvp(energy, (u,), (velocity(mech, path, law, u),))
-        st = chain_state(mech, path, law, u)
-        tau = reduced_dynamics(mech, params, st["x"], st["dx"], st["ddx"], st["phi"], st["dphi"], st["ddphi"])["tau"]
-        return rate, jnp.dot(tau, st["dphi"][:, 0])
-
-    return jax.vmap(one)(q)
+    return jax.vmap(partial(energy_balance, mech, params, path, law))(q)
 
 
 @jax.jit

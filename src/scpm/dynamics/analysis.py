@@ -31,11 +31,11 @@ import numpy as np
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.parameters import DynamicParameters
-from scpm.dynamics.reduced import reduced_dynamics
+from scpm.dynamics.reduced import mechanical_energy, reduced_dynamics
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.events import DenseOutput
-from scpm.sc.integrator import SimulationResult
+from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw
 
 GROWTH_LIMIT = 10.0
@@ -77,6 +77,22 @@ def _from_states(mech, params, x, dx, ddx, phi, dphi, ddphi):
     out["dtheta_p"] = dphi[:, :, 1:].reshape(dphi.shape[0], -1)
     out["ddtheta_p"] = ddphi[:, :, 1:].reshape(ddphi.shape[0], -1)
     return out
+
+
+def energy_balance(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, q) -> tuple:
+    """(d/dt (T + V), sum_i tau_i theta_ai') at one SC state q [W].
+
+    The rate of the mechanical energy by automatic differentiation along the flow, and
+    the actuators' power from the torques of (17)-(20): equal wherever both are right.
+    """
+
+    def energy(u):
+        state = chain_state(mech, path, law, u)
+        return mechanical_energy(mech, params, state["x"], state["dx"], state["phi"], state["dphi"])
+
+    _, rate = jax.jvp(energy, (q,), (velocity(mech, path, law, q),))
+    out = inverse_dynamics(mech, params, path, law, q)
+    return rate, jnp.dot(out["tau"], chain_state(mech, path, law, q)["dphi"][:, 0])
 
 
 _CHUNK = 1024  # one batch shape: each compiled function is traced once, whatever N
