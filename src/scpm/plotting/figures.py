@@ -63,10 +63,10 @@ def trajectory_figure(
     snapshots = _representative_events(result, max_snapshots)
     n_snap = max(len(snapshots), 1)
     has_torque = "tau" in result.arrays
-    rows = 5 if has_torque else 4
+    rows = 6 if has_torque else 5  # the last but one is a spacer above the snapshots
     fig = plt.figure(figsize=(max(10.0, 2.2 * n_snap), 11.5 if has_torque else 9.5))
     # Fixed margins: constrained layout would double the drawing time of this figure.
-    ratios = [1, 1, 1.2] + ([1.2] if has_torque else []) + [1.5]
+    ratios = [1, 1, 1.2] + ([1.2] if has_torque else []) + [0.15, 1.5]
     grid = fig.add_gridspec(rows, n_snap, height_ratios=ratios, left=0.07, right=0.98, top=0.95, bottom=0.04, hspace=0.45, wspace=0.3)
     t = result.t
     n = mechanism.n
@@ -89,7 +89,7 @@ def trajectory_figure(
 
     ax_null = fig.add_subplot(grid[2, :], sharex=ax_dk)
     null = result["null_vector"]
-    ax_null.plot(t, null[:, 0], color="k", label="v0 (output point: ds/dt per b)")
+    ax_null.plot(t, null[:, 0], color="k", label="v0 (path: ds/dt per b)")
     for i in range(n):
         ax_null.plot(t, null[:, i + 1], label=f"v{i + 1} (active joint {i + 1})")
     ax_null.axhline(0.0, color="k", lw=0.5)
