@@ -16,7 +16,7 @@ import numpy.testing as npt
 import pytest
 
 from scpm import FiveBar
-from scpm.sc.nullspace import augmented_jacobian, closure, output_jacobian
+from scpm.sc.nullspace import augmented_jacobian, closure, dense_augmented_jacobian, output_jacobian
 
 MECHANISMS = ["five_bar", "five_bar_asym"]
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=2)]
@@ -210,6 +210,7 @@ def test_validate_direct_construction():
 # -- automatic Jacobians against finite differences -----------------------------------
 _CLOSURE = jax.jit(closure)
 _AUG_JAC = jax.jit(augmented_jacobian)
+_DENSE_JAC = jax.jit(dense_augmented_jacobian)
 _OUT_JAC = jax.jit(output_jacobian)
 
 
@@ -232,8 +233,9 @@ def test_augmented_jacobian_matches_finite_differences(mech, line_path, rng):
         assert jac.shape == (2, 3)
         fd = central_jacobian(h_fn, q)
         assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
-        # D_theta f (columns 1..n) is diagonal: exactly, since f_i depends on theta_i only.
-        d_theta = jac[:, 1:]
+        # D_theta f (columns 1..n) is diagonal: exactly, since f_i depends on theta_i only
+        # (the full Jacobian checks the structure that augmented_jacobian builds in).
+        d_theta = np.asarray(_DENSE_JAC(mech, line_path, jnp.asarray(q)))[:, 1:]
         assert d_theta[0, 1] == 0.0 and d_theta[1, 0] == 0.0
         npt.assert_allclose(fd[0, 2], 0.0, atol=1e-9)
         npt.assert_allclose(fd[1, 1], 0.0, atol=1e-9)

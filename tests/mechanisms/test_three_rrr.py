@@ -27,7 +27,14 @@ from scpm.dynamics.kinematics import chain_state, joint_coordinates
 from scpm.dynamics.reduced import reduced_dynamics
 from scpm.io.scenario import ScenarioError, parse_scenario, start_state
 from scpm.mechanisms.three_rrr import equilateral_triangle
-from scpm.sc.nullspace import augmented_jacobian, closure, null_vector, null_vector_minors, output_jacobian
+from scpm.sc.nullspace import (
+    augmented_jacobian,
+    closure,
+    dense_augmented_jacobian,
+    null_vector,
+    null_vector_minors,
+    output_jacobian,
+)
 
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=3)]
 WM_IDS = ["wm" + "".join(f"{int(w):+d}" for w in wm) for wm in WORKING_MODES]
@@ -365,6 +372,7 @@ def test_scenario_builds_the_papers_manipulator(paper):
 # -- automatic Jacobians against finite differences -------------------------------------
 _CLOSURE = jax.jit(closure)
 _AUG_JAC = jax.jit(augmented_jacobian)
+_DENSE_JAC = jax.jit(dense_augmented_jacobian)
 _OUT_JAC = jax.jit(output_jacobian)
 _NULL = jax.jit(null_vector)
 _MINORS = jax.jit(null_vector_minors)
@@ -389,7 +397,7 @@ def test_augmented_jacobian_and_null_vector(mech, rng):
         fd = central_jacobian(lambda u: _CLOSURE(mech, TILTED, jnp.asarray(u)), q)
         assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
         # D_theta f (columns 1..3) is diagonal: exactly for autodiff, to FD accuracy numerically.
-        d_theta, d_theta_fd = jac[:, 1:], fd[:, 1:]
+        d_theta, d_theta_fd = np.asarray(_DENSE_JAC(mech, TILTED, jnp.asarray(q)))[:, 1:], fd[:, 1:]
         off = ~np.eye(3, dtype=bool)
         npt.assert_array_equal(d_theta[off], 0.0)
         npt.assert_allclose(d_theta_fd[off], 0.0, atol=1e-9)

@@ -20,15 +20,30 @@ def closure(mech: Mechanism, path: Path, q: Array) -> Array:
     return mech.constraint(path.point(q[0]), q[1:])
 
 
-def augmented_jacobian(mech: Mechanism, path: Path, q: Array) -> Array:
-    """D_q h = [D_s f | D_theta f] by forward-mode autodiff, shape (n, n+1)."""
-    return jax.jacfwd(lambda u: closure(mech, path, u))(q)
-
-
 def closure_and_jacobian(mech: Mechanism, path: Path, q: Array) -> tuple[Array, Array]:
-    """(D_q h, h) from one forward-mode pass, sharing the trigonometry; shapes (n, n+1), (n,)."""
-    value = lambda u: (closure(mech, path, u),) * 2  # noqa: E731
-    return jax.jacfwd(value, has_aux=True)(q)
+    """(D_q h, h) from two forward-mode passes; shapes (n, n+1), (n,).
+
+    For the class of the paper D_theta f is diagonal (Proposition 1): row i depends on
+    theta_ai alone. So one directional derivative along s gives the column j_s, and
+    one along all of theta_a at once gives every j_aai, whatever n: two passes where a
+    dense Jacobian would take n + 1. ``dense_augmented_jacobian`` is the check.
+    """
+    h = lambda u: closure(mech, path, u)  # noqa: E731
+    along_s = jnp.zeros_like(q).at[0].set(1.0)
+    along_theta = jnp.ones_like(q).at[0].set(0.0)
+    value, j_s = jax.jvp(h, (q,), (along_s,))
+    _, j_aa = jax.jvp(h, (q,), (along_theta,))
+    return jnp.concatenate([j_s[:, None], jnp.diag(j_aa)], axis=1), value
+
+
+def augmented_jacobian(mech: Mechanism, path: Path, q: Array) -> Array:
+    """D_q h = [D_s f | D_theta f], shape (n, n+1), with D_theta f diagonal by construction."""
+    return closure_and_jacobian(mech, path, q)[0]
+
+
+def dense_augmented_jacobian(mech: Mechanism, path: Path, q: Array) -> Array:
+    """D_q h by a full forward-mode Jacobian, shape (n, n+1): checks the diagonal structure."""
+    return jax.jacfwd(lambda u: closure(mech, path, u))(q)
 
 
 def output_jacobian(mech: Mechanism, q_x: Array, theta_a: Array) -> Array:
@@ -67,9 +82,10 @@ def null_vector_minors(mech: Mechanism, path: Path, q: Array) -> Array:
     """General null-space function: signed maximal minors of D_q h, shape (n+1,).
 
     n_k = (-1)^k det(D_q h without column k). It spans Ker D_q h for any n x (n+1)
-    matrix of full rank and equals eq. (10) when D_theta f is diagonal.
+    matrix of full rank and equals eq. (10) when D_theta f is diagonal. It uses the
+    dense Jacobian, so it is an independent route to eq. (10).
     """
-    d_q_h = augmented_jacobian(mech, path, q)
+    d_q_h = dense_augmented_jacobian(mech, path, q)
     size = d_q_h.shape[1]
     minors = [
         (-1.0) ** k * jnp.linalg.det(jnp.delete(d_q_h, k, axis=1, assume_unique_indices=True))
