@@ -91,8 +91,9 @@ def energy_balance(mech: Mechanism, params: DynamicParameters, path: Path, law: 
         return mechanical_energy(mech, params, state["x"], state["dx"], state["phi"], state["dphi"])
 
     _, rate = jax.jvp(energy, (q,), (velocity(mech, path, law, q),))
-    out = inverse_dynamics(mech, params, path, law, q)
-    return rate, jnp.dot(out["tau"], chain_state(mech, path, law, q)["dphi"][:, 0])
+    state = chain_state(mech, path, law, q)
+    tau = reduced_dynamics(mech, params, **{k: state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")})["tau"]
+    return rate, jnp.dot(tau, state["dphi"][:, 0])
 
 
 _CHUNK = 1024  # one batch shape: each compiled function is traced once, whatever N
