@@ -58,7 +58,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import scpm  # noqa: F401  (float64, XLA flags)
-from scpm.cli import bundled_scenario
+from scpm.io.scenario import bundled_scenario
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.kinematics import chain_state, closure_partition, joint_coordinates
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from scpm import _cache
-from scpm.cli import bundled_scenario
+from scpm.io.scenario import bundled_scenario
 from scpm.io.scenario import load_scenario, run_scenario
 
 
@@ -35,7 +35,7 @@ def test_cached_run_equals_plain_run(cache_folder):
 def test_a_second_process_loads_the_traces(tmp_path):
     code = (
         "import sys, numpy as np; from scpm import _cache; _cache.enable(sys.argv[1]);"
-        "from scpm.cli import bundled_scenario; from scpm.io.scenario import load_scenario, run_scenario;"
+        "from scpm.io.scenario import bundled_scenario; from scpm.io.scenario import load_scenario, run_scenario;"
         "r = run_scenario(load_scenario(bundled_scenario('demo'))); print(repr(float(np.abs(r['tau']).sum())))"
     )
     first = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)

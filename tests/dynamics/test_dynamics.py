@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import scpm
-from scpm.cli import bundled_scenario
+from scpm.io.scenario import bundled_scenario
 from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dynamics
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates

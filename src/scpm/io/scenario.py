@@ -37,6 +37,7 @@ import dataclasses
 import inspect
 import math
 import tomllib
+from importlib import resources
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -52,6 +53,11 @@ from scpm.sc.events import EventOptions
 from scpm.sc.integrator import SimulationResult
 from scpm.sc.simulate import simulate
 from scpm.sc.timelaw import NaturalMotion, SpeedLaw, TimeLaw
+
+
+def bundled_scenario(name: str) -> FilePath:
+    """Path of a scenario file shipped with scpm (``scpm/scenarios/NAME.toml``)."""
+    return FilePath(str(resources.files("scpm") / "scenarios" / f"{name}.toml"))
 
 
 class ScenarioError(ValueError):

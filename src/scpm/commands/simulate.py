@@ -1,0 +1,54 @@
+"""``scpm simulate SCENARIO --out DIR``: trajectory, events and (optionally) a figure."""
+
+from __future__ import annotations
+
+import importlib
+import threading
+import time
+from pathlib import Path as FilePath
+
+from scpm.commands._common import EXIT_FAILED, EXIT_OK
+
+
+def add_parser(commands) -> None:
+    sim = commands.add_parser("simulate", help="simulate a scenario file and write its trajectory and events")
+    sim.add_argument("scenario", type=FilePath, help="scenario file (TOML)")
+    sim.add_argument("--out", type=FilePath, required=True, help="folder for trajectory.npz, trajectory.csv, events.json")
+    sim.add_argument("--go-on", action="store_true", help="do not stop at a stationary point")
+    sim.add_argument("--figure", action="store_true", help="also draw trajectory.png")
+    sim.set_defaults(run=run)
+
+
+def run(args) -> int:
+    return simulate_and_write(args.scenario, args.out, go_on=args.go_on, figure=args.figure)
+
+
+def simulate_and_write(scenario_file: FilePath, out: FilePath, *, go_on: bool, figure: bool) -> int:
+    """Load, simulate, write the results (and the figure), print the event table."""
+    from scpm.io.results import format_events, write_results
+    from scpm.io.scenario import load_scenario, run_scenario
+
+    if figure:
+        # matplotlib's import (~0.6 s) overlaps the simulation, which mostly runs in XLA
+        # with the GIL released.
+        plotting = threading.Thread(target=importlib.import_module, args=("scpm.plotting",), daemon=True)
+        plotting.start()
+    scenario = load_scenario(scenario_file)
+    started = time.perf_counter()
+    result = run_scenario(scenario, stop_at_stationary=False if go_on else None)
+    elapsed = time.perf_counter() - started
+    files = write_results(result, out)
+    if figure:
+        plotting.join()
+        from scpm.plotting import trajectory_figure
+
+        files["trajectory.png"] = trajectory_figure(
+            result, scenario.mechanism, scenario.path, out / "trajectory.png", title=f"{scenario.name}: {result.message}"
+        )
+    print(format_events(result))
+    print(
+        f"\n{len(result.t)} samples over {result.t[-1]:.2f} s in {elapsed:.2f} s; "
+        f"max closure residual {result['residual'].max():.1e}. {result.message}"
+    )
+    print("wrote " + ", ".join(str(f) for f in files.values()))
+    return EXIT_OK if result.success else EXIT_FAILED
