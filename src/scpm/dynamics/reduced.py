@@ -30,7 +30,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 from jax import Array
 
-from scpm._linalg import det_small, solve_small, solve_spd, symmetric_eigen
+from scpm._linalg import det_small, solve_small, symmetric_eigen
 from scpm.dynamics.kinematics import closure_partition
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy
 from scpm.dynamics.parameters import DynamicParameters
@@ -89,21 +89,27 @@ def reduced_dynamics(
     d_x = generalized_forces(lambda u, du: output_energy(mech, params, u, du), x, dx, ddx)
     rhs = d_x - h
 
-    # (20) with Tikhonov damping: w_a = argmin |D_x f^T w - rhs|^2 + damping^2 |w|^2.
-    gram = d_x_f @ d_x_f.T
-    damping2 = (RCOND**2) * jnp.trace(gram)
-    w_a = solve_spd(gram + damping2 * jnp.eye(n, dtype=x.dtype), d_x_f @ rhs)
-    tau = d_a - j_aa * w_a  # (19)
-
-    # Kernel and conditioning of D_x f from the eigenvectors of D_x f^T D_x f; the
+    # Kernel and conditioning of D_x f from the eigenvectors V of D_x f^T D_x f; the
     # smallest singular value from the determinant, which float64 resolves to
     # eps * sigma_max (the eigenvalue would stop at sqrt(eps) * sigma_max).
     eigenvalues, eigenvectors = symmetric_eigen(d_x_f.T @ d_x_f)
     smallest = jnp.argmin(eigenvalues)
-    others = jnp.where(jnp.arange(n) == smallest, 1.0, jnp.sqrt(jnp.maximum(eigenvalues, 0.0)))
+    is_smallest = jnp.arange(n) == smallest
+    others = jnp.where(is_smallest, 1.0, jnp.sqrt(jnp.maximum(eigenvalues, 0.0)))
     sigma_max = jnp.sqrt(jnp.max(eigenvalues))
     sigma_min = jnp.abs(det_small(d_x_f)) / jnp.maximum(jnp.prod(others), jnp.finfo(x.dtype).tiny)
     kernel = eigenvectors[:, smallest]
+
+    # (20) with Tikhonov damping, w_a = argmin |D_x f^T w - rhs|^2 + damping^2 |w|^2, in
+    # singular-value form: w_a = sum_i (D_x f v_i)(v_i^T rhs) / (sigma_i^2 + damping^2).
+    # The damping (RCOND sigma_max) sits far below what the normal equations
+    # D_x f D_x f^T + damping^2 I could resolve (eps sigma_max^2), so they would divide
+    # by an exact zero at the singular instant; here each sigma_i^2 is exact enough
+    # and the denominator never vanishes, so w_a is finite everywhere.
+    sigma = jnp.where(is_smallest, sigma_min, others)
+    damping2 = (RCOND**2) * jnp.sum(eigenvalues) + jnp.finfo(x.dtype).tiny
+    w_a = (d_x_f @ eigenvectors) @ ((eigenvectors.T @ rhs) / (sigma**2 + damping2))
+    tau = d_a - j_aa * w_a  # (19)
     cond = sigma_max / jnp.maximum(sigma_min, jnp.finfo(x.dtype).tiny)
     return {
         "tau": tau,
