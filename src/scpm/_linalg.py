@@ -42,8 +42,11 @@ def _eliminate(matrix: Array, rhs: Array | None):
             if values is not None:
                 values[i], values[j] = jnp.where(swap, values[j], values[i]), jnp.where(swap, values[i], values[j])
             sign = jnp.where(swap, -sign, sign)
+        # A zero pivot after pivoting means a zero column below the diagonal: nothing to
+        # eliminate (factor 0), where 0 / 0 would turn a singular matrix's det into NaN.
+        pivot = jnp.where(rows[j][j] == 0, jnp.ones((), dtype=matrix.dtype), rows[j][j])
         for i in range(j + 1, size):
-            factor = rows[i][j] / rows[j][j]
+            factor = rows[i][j] / pivot
             rows[i] = rows[i] - factor * rows[j]
             if values is not None:
                 values[i] = values[i] - factor * values[j]

@@ -1,0 +1,78 @@
+"""``scpm animate SCENARIO --out FILE.gif|FILE.mp4``: the mechanism moving along its SC trajectory."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path as FilePath
+
+from scpm.commands._common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
+
+
+def _positive(kind):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not value > 0:
+            raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+        return value
+
+    return parse
+
+
+def add_parser(commands) -> None:
+    anim = commands.add_parser(
+        "animate",
+        help="simulate a scenario file and write an animation of the mechanism (GIF, or MP4 with ffmpeg)",
+        description="Simulate SCENARIO and animate it: the mechanism, the trace of the output point, "
+        "the singularity events highlighted as they are passed.",
+    )
+    anim.add_argument("scenario", type=FilePath, help="scenario file (TOML)")
+    anim.add_argument("--out", type=FilePath, required=True, help="animation file: .gif, or .mp4 (needs ffmpeg on PATH)")
+    anim.add_argument("--fps", type=_positive(float), default=25.0, help="playback frames per second (default 25)")
+    anim.add_argument("--speed", type=_positive(float), default=1.0, help="playback speed relative to real time (default 1)")
+    anim.add_argument(
+        "--frames", type=_positive(int), default=300, help="most frames; the trajectory is subsampled to fit (default 300)"
+    )
+    anim.add_argument("--dpi", type=_positive(float), default=80.0, help="pixels per inch; frames are 6.4 in wide (default 80)")
+    anim.add_argument("--go-on", action="store_true", help="do not stop at a stationary point")
+    anim.set_defaults(run=run)
+
+
+def run(args) -> int:
+    # Sequential imports: importing the plotting module in a thread beside JAX's own
+    # start-up made the simulation's cache lookups several seconds slower.
+    from scpm.io.scenario import load_scenario, run_scenario
+    from scpm.plotting.animation import AnimationError, animate, check_output
+
+    try:
+        check_output(args.out)
+    except AnimationError as exc:
+        print(f"scpm: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    scenario = load_scenario(args.scenario)
+    started = time.perf_counter()
+    result = run_scenario(scenario, stop_at_stationary=False if args.go_on else None)
+    simulated = time.perf_counter() - started
+    started = time.perf_counter()
+    file = animate(
+        result,
+        scenario.mechanism,
+        scenario.path,
+        args.out,
+        fps=args.fps,
+        speed=args.speed,
+        max_frames=args.frames,
+        dpi=args.dpi,
+        title=f"{scenario.name}: {result.message}",
+    )
+    rendered = time.perf_counter() - started
+    print(
+        f"{len(result.t)} samples over {result.t[-1]:.2f} s, {len(result.events)} events; "
+        f"simulated in {simulated:.2f} s, animated in {rendered:.2f} s. {result.message}"
+    )
+    print(f"wrote {file}")
+    return EXIT_OK if result.success else EXIT_FAILED

@@ -1,0 +1,71 @@
+"""``REPORT.md`` of a reproduced example: the paper's claims against the run."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path as FilePath
+
+from scpm.reproduce.claims import Claim
+from scpm.reproduce.examples import ExampleRun
+
+
+def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str:
+    """The report as Markdown; ``figure`` is the figure's file name relative to the report."""
+    example, result = run.example, run.result
+    holding = sum(c.holds for c in claims)
+    lines = [
+        f"# {example.name}: {example.title}",
+        "",
+        f"Paper: Nenchev, Bhattacharya and Uchiyama (1997), section 5, {example.figure}.",
+        f"Scenario: `scpm/scenarios/{example.name}.toml` (the choices the paper leaves open are "
+        "written into it).",
+        f"Run: {len(result.t)} samples every {result.t[1] - result.t[0]:g} s over {result.t[-1]:.2f} s, "
+        f"{len(result.events)} events. {result.message} "
+        f"Max closure residual {result['residual'].max():.1e}.",
+        "",
+        f"**{holding} of {len(claims)} claims hold.** Where one does not, the note says what the "
+        "software shows instead and why.",
+        "",
+    ]
+    if figure:
+        lines += [f"![{example.name}]({figure})", ""]
+    lines += ["| | claim (paper) | measured | holds |", "|---|---|---|---|"]
+    for i, claim in enumerate(claims, 1):
+        lines.append(f"| {i} | {_cell(claim.statement)} | {_cell(claim.measured)} | {'yes' if claim.holds else '**no**'} |")
+    notes = [(i, c) for i, c in enumerate(claims, 1) if c.note]
+    if notes:
+        lines += ["", "## Notes", ""]
+        lines += [f"{i}. **{c.key}** ({'holds' if c.holds else 'does not hold'}): {c.note}" for i, c in notes]
+    lines += [
+        "",
+        "## Events",
+        "",
+        "| t [s] | kind | x | torque verdict |",
+        "|---|---|---|---|",
+    ]
+    for event in result.events:
+        verdict = (event.dynamics or {}).get("torque_verdict", "")
+        lines.append(f"| {event.t:.4f} | {event.kind.value} | ({', '.join(f'{v:+.4f}' for v in event.x)}) | {verdict} |")
+    lines += [
+        "",
+        "Torques come from (17)-(20) with velocities and accelerations of the SC flow by automatic "
+        "differentiation; the paper's procedure (numerical differentiation of the sampled positions) is "
+        "evaluated alongside, and the claims say where the two differ.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def write_report(run: ExampleRun, claims: list[Claim], out_dir: str | FilePath, *, figure: str | None = None) -> FilePath:
+    """Write ``out_dir/REPORT.md`` atomically and return its path."""
+    out_dir = FilePath(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    file = out_dir / "REPORT.md"
+    tmp = out_dir / ".REPORT.md.tmp"
+    tmp.write_text(report_text(run, claims, figure), encoding="utf-8")
+    os.replace(tmp, file)
+    return file
