@@ -62,7 +62,8 @@ def reproduce_one(name: str, out: FilePath, *, gif: bool = False) -> list:
         from scpm.plotting.animation import animate
 
         scenario = example_run.scenario
-        animate(example_run.result, scenario.mechanism, scenario.path, out / f"{name}.gif")
+        title = f"{name}: {example_run.example.title}"
+        animate(example_run.result, scenario.mechanism, scenario.path, out / f"{name}.gif", title=title)
     write_report(example_run, claims, out, figure=figure.name)
     return claims
 

@@ -1,0 +1,117 @@
+"""Benchmark: sweep throughput, five-bar trajectories x RK4 steps, events and torques included.
+
+Target: 10 000 trajectories x 1 000 RK4 steps >= 1.0e7 steps/s on the 2-core machine,
+and the ratio to one trajectory of the C reference (``benchmarks/sc_rk4_vs_c.py``,
+imported, not copied). The sweep is the demo scenario (a = l = m = 1 m, line y = 1 m,
+10 s at 0.01 s, the paper's masses) over start points s in [-0.69, 0.69] and rates b,
+chunks of ``--chunk`` runs; timed after compilation, per chunk:
+
+* simulate: the compiled batch (RK4 loop, per-sample measures, torques at every
+  sample, reductions), ``scpm.studies.batch.simulate_chunk``;
+* events: candidate detection, location, classification and torque verdicts
+  (``chunk_events``);
+* end to end: ``run_chunk`` (set-up of the runs from the sweep file included).
+
+Usage::
+
+    python benchmarks/sweep_throughput.py [--runs 10000] [--steps 1000] [--chunk 256] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+import numpy as np
+from sc_rk4_vs_c import CReference, setup
+
+import scpm  # noqa: F401
+from scpm.studies.sweep import parse_sweep, run_chunk
+
+TARGET = 1.0e7
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=10_000)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--chunk", type=int, default=256)
+    ap.add_argument("--workers", type=int, default=2, help="chunks at once, in threads (XLA releases the GIL)")
+    args = ap.parse_args(argv)
+    import tomllib
+
+    from scpm.io.scenario import bundled_scenario
+
+    base = tomllib.loads(bundled_scenario("demo").read_text())
+    base["motion"]["duration"] = args.steps * 0.01
+    per_side = int(np.ceil(np.sqrt(args.runs)))
+    sweep = parse_sweep({
+        "sweep": {"chunk": args.chunk}, "scenario": base,
+        "parameter": [
+            {"key": "start.s", "range": [-0.69, 0.69], "count": per_side},
+            {"key": "motion.b", "range": [0.8, 1.2], "count": int(np.ceil(args.runs / per_side))},
+        ],
+    })
+    sweep = type(sweep)(base=sweep.base, parameters=sweep.parameters, runs=sweep.runs[: args.runs], chunk=args.chunk,
+                        fingerprint=sweep.fingerprint, name="throughput")
+    started = time.perf_counter()
+    run_chunk(sweep, 0)
+    print(f"{len(sweep.runs)} runs x {args.steps} steps, chunks of {args.chunk}, {args.workers} worker threads; "
+          f"first chunk with compilation {time.perf_counter() - started:.1f} s")
+    started = time.perf_counter()
+    with ThreadPoolExecutor(max_workers=args.workers) as pool:
+        rows = [r for chunk in pool.map(lambda i: run_chunk(sweep, i), range(sweep.n_chunks)) for r in chunk]
+    elapsed = time.perf_counter() - started
+    steps = sum(r["n_samples"] - 1 for r in rows if r["status"] != "error")
+    rate = steps / elapsed
+    print(f"end to end (set-up, RK4, measures, torques at every sample, events, verdicts): {elapsed:.2f} s, "
+          f"{rate:.3g} steps/s; {sum(r['status'] == 'error' for r in rows)} error rows, "
+          f"{sum(r['n_events'] or 0 for r in rows if r['status'] != 'error')} events")
+
+    # Where the time goes: one chunk, split into its stages (same machine, same run).
+    from scpm.studies import batch
+    from scpm.studies import sweep as sweep_module
+
+    stages = {"simulate": [], "events": []}
+    original_sim, original_events = batch.simulate_chunk, sweep_module.chunk_events
+
+    def timed(name, fn):
+        def call(*a, **k):
+            t = time.perf_counter()
+            out = fn(*a, **k)
+            import jax
+
+            jax.block_until_ready(out) if name == "simulate" else None
+            stages[name].append(time.perf_counter() - t)
+            return out
+        return call
+
+    sweep_module.simulate_chunk = timed("simulate", original_sim)
+    sweep_module.chunk_events = timed("events", original_events)
+    for _ in range(3):
+        run_chunk(sweep, 0)
+    sweep_module.simulate_chunk, sweep_module.chunk_events = original_sim, original_events
+    chunk_steps = args.chunk * args.steps
+    sim, ev = statistics.median(stages["simulate"]), statistics.median(stages["events"])
+    print(f"one chunk, one thread: simulate {sim:.2f} s ({chunk_steps / sim:.3g} steps/s), events+verdicts {ev:.2f} s")
+
+    mech, path, law, q0 = setup()
+    with tempfile.TemporaryDirectory() as tmp:
+        cref = CReference(tmp)
+        c_times = [cref.run(mech, path, law, q0, args.steps * 100)[0] for _ in range(5)]
+    c_rate = args.steps * 100 / statistics.median(c_times)
+    print(f"C reference, one trajectory (RK4 + projection only): {c_rate:.3g} steps/s; "
+          f"sweep / C = {rate / c_rate:.2f}")
+    print(f"target >= {TARGET:.1e} steps/s: {'met' if rate >= TARGET else 'NOT met'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

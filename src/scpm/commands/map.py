@@ -1,0 +1,103 @@
+"""``scpm map SCENARIO --out DIR``: singularity maps of the scenario's mechanism.
+
+Writes ``map.npz`` (the grids, see :class:`scpm.studies.maps.SingularityMap`) and
+``map.png`` (one panel per working mode), optionally with the scenario's SC trajectory.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path as FilePath
+
+from scpm.commands._common import EXIT_OK
+
+
+def add_parser(commands) -> None:
+    cmd = commands.add_parser("map", help="singularity maps (DK/IK loci, conditioning) over the workspace")
+    cmd.add_argument("scenario", type=FilePath, help="scenario file (TOML); its mechanism is mapped")
+    cmd.add_argument("--out", type=FilePath, required=True, help="folder for map.npz and map.png")
+    cmd.add_argument("--resolution", type=int, default=400, help="grid points per axis (default 400)")
+    cmd.add_argument("--extent", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"), help="grid window [m]")
+    cmd.add_argument("--phi", type=float, help="3-RRR: plate angle of the slice [rad] (default: the scenario's start)")
+    cmd.add_argument("--volume", type=int, metavar="N", help="3-RRR: also map N plate angles in [-pi, pi) (the (x, y, phi) volume)")
+    cmd.add_argument("--trajectory", action="store_true", help="overlay the scenario's SC trajectory and events")
+    cmd.set_defaults(run=run)
+
+
+def _modes_along(mech, x, theta_a):
+    import jax
+
+    return jax.jit(jax.vmap(mech.working_mode))(x, theta_a)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from scpm.io.scenario import ScenarioError, load_scenario, run_scenario
+    from scpm.studies.maps import reachable_extent, singularity_map
+
+    scenario = load_scenario(args.scenario)
+    mech = scenario.mechanism
+    if not 2 <= args.resolution <= 4000:
+        raise ScenarioError(f"--resolution: expected 2 to 4000 points per axis, got {args.resolution}")
+    if mech.n not in (2, 3):
+        raise ScenarioError(f"mechanism.kind: maps need 2 or 3 output coordinates, got {mech.n}")
+    xmin, xmax, ymin, ymax = args.extent or reachable_extent(mech)
+    if not (xmin < xmax and ymin < ymax):
+        raise ScenarioError(f"--extent: expected XMIN < XMAX and YMIN < YMAX, got {args.extent}")
+    if mech.n == 2 and (args.phi is not None or args.volume):
+        raise ScenarioError("--phi: only for mechanisms with an orientation coordinate (3-RRR)")
+    if args.volume is not None and not 2 <= args.volume <= 720:
+        raise ScenarioError(f"--volume: expected 2 to 720 plate angles, got {args.volume}")
+    xs = np.linspace(xmin, xmax, args.resolution)
+    ys = np.linspace(ymin, ymax, args.resolution)
+    start_pose = np.asarray(scenario.path.point(scenario.q0[0]))
+    fixed = start_pose.copy()
+    if mech.n == 3 and args.phi is not None:
+        fixed[2] = args.phi
+
+    started = time.perf_counter()
+    smap = singularity_map(mech, (xs, ys), free=(0, 1), fixed=fixed)
+    volume = None
+    if args.volume:
+        phis = np.linspace(-np.pi, np.pi, args.volume, endpoint=False)
+        volume = singularity_map(mech, (xs, ys, phis), free=(0, 1, 2), fixed=fixed)
+    elapsed = time.perf_counter() - started
+
+    result = None
+    if args.trajectory:
+        result = run_scenario(scenario)
+    args.out.mkdir(parents=True, exist_ok=True)
+    arrays = smap.to_npz_dict()
+    if volume is not None:
+        arrays.update({f"volume_{k}": v for k, v in volume.to_npz_dict().items()})
+    if result is not None:
+        arrays["trajectory_x"] = result["x"]
+    npz = args.out / "map.npz"
+    tmp = args.out / ".map.npz.tmp"
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, **arrays)
+        os.replace(tmp, npz)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+    from scpm.plotting.maps import map_figure
+
+    where = f" at phi = {fixed[2]:.4g} rad" if mech.n == 3 else ""
+    png = map_figure(
+        smap,
+        args.out / "map.png",
+        trajectory=None if result is None else result["x"][:, :2],
+        events=None if result is None else result.events,
+        trajectory_modes=None if result is None else np.asarray(_modes_along(mech, result["x"], result["theta_a"])),
+        trajectory_times=None if result is None else result.t,
+        title=f"{scenario.name}: {mech.kind} singularity map{where}",
+    )
+    print(
+        f"{len(smap.working_modes)} working modes x {args.resolution}^2 points in {elapsed:.2f} s; "
+        f"reachable {100 * smap['reachable'].mean():.1f} % of the window"
+    )
+    print(f"wrote {npz}, {png}")
+    return EXIT_OK

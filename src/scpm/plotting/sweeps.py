@@ -1,0 +1,67 @@
+"""The sweep summary figure: outcomes and event kinds, peak torque, conditioning."""
+
+from __future__ import annotations
+
+from pathlib import Path as FilePath
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from scpm.plotting.figures import KIND_COLORS
+
+
+def _numbers(rows, column) -> np.ndarray:
+    return np.array([float(r[column]) if r.get(column) not in ("", None) else np.nan for r in rows])
+
+
+def sweep_figure(sweep, rows: list[dict], file: str | FilePath) -> FilePath:
+    """Three panels: runs by outcome and events by kind; peak |tau| against the first
+    varied parameter (feasible / infeasible crossings); max cond(D_x f) against it."""
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
+    ax = axes[0]
+    statuses = ["completed", "stationary_point", "non_finite", "error"]
+    counts = [sum(r["status"] == s for r in rows) for s in statuses]
+    kinds = list(KIND_COLORS)
+    totals = [np.nansum(_numbers(rows, f"n_{k}")) for k in kinds]
+    labels = [s.replace("_", " ") for s in statuses] + [k.replace("_", " ") for k in kinds]
+    colors = ["tab:blue", "black", "tab:red", "0.6"] + [KIND_COLORS[k] for k in kinds]
+    ax.barh(range(len(labels)), counts + totals, color=colors)
+    ax.axhline(len(statuses) - 0.5, color="0.5", lw=0.6)
+    ax.set_yticks(range(len(labels)), labels, fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("runs (top) / events over all runs (bottom)")
+    ax.set_title("outcomes and singularity events", fontsize=9)
+
+    column = next((c for c in rows[0] if c.split("_")[0] in {p.key for p in sweep.parameters} or c in {p.key for p in sweep.parameters}), "run")
+    x = _numbers(rows, column)
+    peak = _numbers(rows, "peak_tau")
+    infeasible = _numbers(rows, "n_torque_infeasible") > 0
+    ax = axes[1]
+    if np.isfinite(peak).any():
+        ax.semilogy(x[~infeasible], peak[~infeasible], "o", ms=4, color="tab:blue", label="all DK crossings torque-consistent")
+        ax.semilogy(x[infeasible], peak[infeasible], "x", ms=5, color="tab:red", label="a torque-infeasible DK crossing")
+        ax.legend(fontsize=7, loc="best")
+    else:
+        ax.text(0.5, 0.5, "no [dynamics] in the scenario", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel(column)
+    ax.set_ylabel("peak |tau| over the run [N m]")
+    ax.set_title("peak actuator torque", fontsize=9)
+
+    ax = axes[2]
+    cond = _numbers(rows, "max_cond")
+    ok = np.isfinite(cond)
+    ax.semilogy(x[ok], cond[ok], "o", ms=4, color="tab:purple")
+    ax.set_xlabel(column)
+    ax.set_ylabel("max cond(Dx f) over the run")
+    ax.set_title("closest approach to a DK singularity", fontsize=9)
+    fig.suptitle(f"{sweep.name}: {len(rows)} runs", fontsize=11)
+    fig.tight_layout()
+    file = FilePath(file)
+    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(file)
+    return file

@@ -1,0 +1,1 @@
+"""Batch studies: singularity maps over the workspace and parameter sweeps of SC runs."""

@@ -1,0 +1,375 @@
+"""Batched SC runs: many trajectories of one structure, events and torques, in compiled code.
+
+The single-run pipeline (``simulate``, ``find_events``, ``with_dynamics``) post-processes
+each run in Python. Here a chunk of B runs that share their static structure (mechanism
+kind, path kind, time law, number of steps, correction, dynamics layout) is one
+compiled program over the stacked pytrees of the runs:
+
+1. ``lax.map`` over the runs of the compiled RK4 loop (``integrate``), each run one
+   native loop (vectorising several runs per loop was slower on XLA:CPU), with the
+   per-sample event measures, closure residual, cond(D_x f) and, with dynamics, the
+   torques of (17)-(20) at every sample, reduced to the run's peak |tau|, min/max
+   cond and max residual inside the program;
+2. vectorised candidate detection (sign changes and touchings of the normalised
+   determinants) over all samples of all runs at once (NumPy);
+3. the candidates of all runs located and described together, by the same compiled
+   bisection on the dense output as ``find_events`` (``scpm.sc.events._locate_one``),
+   vmapped over candidates, each with its run's model and a window of its samples;
+4. classification and torque verdicts as ``find_events`` and ``torque_verdicts`` do,
+   vectorised over events (the verdict states again one compiled, vmapped call).
+
+So event counts, kinds and verdicts follow the single-run rules exactly (the tests
+check them run by run). Batches of located candidates are padded to powers of two so a
+sweep compiles each program a handful of times.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from scpm._cache import cached_jit
+from scpm.dynamics.analysis import (
+    _OFFSETS,
+    GROWTH_LIMIT,
+    RELIABLE_COND,
+    inverse_dynamics,
+)
+from scpm.sc.events import (
+    EventKind,
+    EventOptions,
+    _locate_one,
+    _measures,
+)
+from scpm.sc.integrator import Status, integrate
+from scpm.sc.nullspace import closure, output_jacobian
+from scpm.studies.maps import determinant, gram_eigenvalues
+
+KINDS = [kind.value for kind in EventKind]
+WINDOW = 8
+"""Samples around a candidate handed to its dense output: every query time lies within
+three steps of the candidate's sample (bracket, dual-self-motion refinement, verdict offsets)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Structure:
+    """What the runs of one compiled batch share (static arguments)."""
+
+    n_steps: int
+    correction_iterations: int
+    stop_at_stationary: bool
+    event_options: EventOptions
+    with_dynamics: bool
+
+
+def _cond(mech, path, q):
+    """cond(D_x f) at q (>= 1, finite: capped where sigma_min underflows)."""
+    d_x_f = output_jacobian(mech, path.point(q[0]), q[1:])
+    descending = gram_eigenvalues(d_x_f.T @ d_x_f)
+    tiny = jnp.finfo(q.dtype).tiny
+    sigma_max = jnp.sqrt(descending[0])
+    sigma_min = jnp.abs(determinant(d_x_f)) / jnp.maximum(jnp.prod(jnp.sqrt(descending[:-1])), tiny)
+    return sigma_max / jnp.maximum(sigma_min, sigma_max * jnp.finfo(q.dtype).eps ** 2 + tiny)
+
+
+@cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary"))
+def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_iterations, stop_at_stationary):
+    """Integrate a batch of runs and reduce each to its summary numbers.
+
+    Parameters
+    ----------
+    mech, path, law : pytrees with leaves of leading size B
+    params : DynamicParameters with leading size B, or None (no torques)
+    q0 : Array, shape (B, n+1)
+    step : Array, shape (B,)
+        RK4 step of each run [s].
+
+    Returns
+    -------
+    dict
+        ``q`` (B, n_steps+1, n+1), ``measures`` (B, n_steps+1, 3) = [dk_measure,
+        ik_measure, joint_share], ``n_valid`` (B,), ``status`` (B,), ``max_residual``,
+        ``min_cond``, ``max_cond`` (B,), and with ``params``: ``peak_tau`` (B,) =
+        max |tau_i| over samples and actuators [N m], ``t_peak_tau`` (B,) [s].
+    """
+
+    def one(args):
+        mech, path, law, params, q0, step = args
+        qs, n_valid, status = integrate.__wrapped__(
+            mech, path, law, q0, step, n_steps=n_steps, correction_iterations=correction_iterations,
+            stop_at_stationary=stop_at_stationary,
+        )
+        valid = jnp.arange(n_steps + 1) < n_valid
+        measures = jax.vmap(partial(_measures, mech, path))(qs)
+        residual = jax.vmap(lambda q: jnp.max(jnp.abs(closure(mech, path, q))))(qs)
+        cond = jax.vmap(partial(_cond, mech, path))(qs)
+        out = {
+            "q": qs,
+            "measures": measures,
+            "n_valid": n_valid,
+            "status": status,
+            "max_residual": jnp.max(jnp.where(valid, residual, -jnp.inf)),
+            "min_cond": jnp.min(jnp.where(valid, cond, jnp.inf)),
+            "max_cond": jnp.max(jnp.where(valid, cond, -jnp.inf)),
+        }
+        if params is not None:
+            tau = jax.vmap(lambda q: inverse_dynamics(mech, params, path, law, q)["tau"])(qs)
+            peak = jnp.where(valid, jnp.max(jnp.abs(tau), axis=1), -jnp.inf)
+            out["peak_tau"] = jnp.max(peak)
+            out["t_peak_tau"] = jnp.argmax(peak) * step
+        return out
+
+    return jax.lax.map(one, (mech, path, law, params, q0, step))
+
+
+# -- dense output over candidates of many runs --------------------------------------------
+@cached_jit(static_argnames=("correction_iterations",))
+def _locate_many(mech, path, law, window, t0, step, lo, hi, which, derivative, iterations, *, correction_iterations):
+    one = partial(_locate_one, correction_iterations=correction_iterations)
+    return jax.vmap(one)(mech, path, law, window, t0, step, lo, hi, which, derivative, iterations)
+
+
+BLOCK = 128
+"""Located candidates and verdict states per compiled call: one shape, so each program
+compiles once per structure (its compilation costs seconds; the calls are cheap)."""
+
+
+def _blocks(size: int):
+    """(start, used, pad) of the fixed-size blocks covering ``size`` items."""
+    for start in range(0, size, BLOCK):
+        used = min(BLOCK, size - start)
+        yield start, used, BLOCK - used
+
+
+class _Dense:
+    """Dense output for query times of many runs: each query carries its run's model and sample window."""
+
+    def __init__(self, models, q, n_valid, step, correction_iterations, time_tol):
+        self.models = models  # (mech, path, law), leaves (B, ...) as NumPy
+        self.q = q  # (B, N+1, n+1)
+        self.n_valid = n_valid
+        self.step = step  # (B,)
+        self.correction_iterations = correction_iterations
+        self.iterations = (np.ceil(np.log2(2.0 * step / time_tol)) + 1).astype(int)  # as DenseOutput
+
+    def _run(self, runs, lo, hi, which, derivative, bisect: bool):
+        times, described = [], []
+        columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
+        for start, used, pad in _blocks(len(columns[0])):
+            part = [np.concatenate([c[start : start + used], np.repeat(c[start + used - 1 : start + used], pad, axis=0)]) for c in columns]
+            t, d = self._run_block(*part, bisect=bisect)
+            times.append(t[:used])
+            described.append({k: v[:used] for k, v in d.items()})
+        if not times:
+            return np.zeros(0), None
+        return np.concatenate(times), {k: np.concatenate([d[k] for d in described]) for k in described[0]}
+
+    def _run_block(self, runs, lo, hi, which, derivative, bisect: bool):
+        step = self.step[runs]
+        centre = np.rint(lo / step).astype(int)
+        rows = self.q.shape[1]
+        start = np.clip(centre - 3, 0, np.maximum(np.minimum(self.n_valid[runs], rows) - WINDOW, 0))
+        start = np.minimum(start, rows - WINDOW)
+        window = self.q[runs[:, None], start[:, None] + np.arange(WINDOW)[None, :]]
+        models = jax.tree_util.tree_map(lambda leaf: leaf[runs], self.models)
+        iterations = self.iterations[runs] if bisect else np.zeros(len(runs), int)
+        times, described = _locate_many(
+            *models, window, start * step, step, lo, hi, which.astype(int), derivative.astype(bool), iterations,
+            correction_iterations=self.correction_iterations,
+        )
+        return np.asarray(times), {k: np.asarray(v) for k, v in described.items()}
+
+    def describe(self, runs, times):
+        times = np.asarray(times, dtype=float)
+        zeros = np.zeros(len(times), int)
+        return self._run(np.asarray(runs), times, times, zeros, zeros.astype(bool), bisect=False)[1]
+
+    def roots(self, runs, lo, hi, which, derivative):
+        """As ``DenseOutput.roots``: bisection for a sign change of measure ``which`` (or its rate); NaN where none."""
+        runs, lo, hi = np.asarray(runs), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        if lo.size == 0:
+            return lo
+        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+        ends = self.describe(np.concatenate([runs, runs]), np.concatenate([lo, hi]))
+        k = np.arange(2 * lo.size)
+        both = np.concatenate([which, which])
+        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][k, both], ends["values"][k, both])
+        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
+        found, _ = self._run(runs, lo, hi, which, derivative, bisect=True)
+        return np.where(bracketed, found, np.nan)
+
+
+def _candidates(measures: np.ndarray, n_valid: np.ndarray, screen: float):
+    """As ``scpm.sc.events._candidates`` for every run at once.
+
+    Returns (run, sample k, which measure, touching) arrays, one entry per candidate.
+    """
+    runs, ks, which, touching = [], [], [], []
+    b, rows = measures.shape[:2]
+    k = np.arange(rows)[None, :]
+    for index in (0, 1):
+        values = measures[:, :, index]
+        sign = np.sign(values)
+        pair_ok = (k[:, :-1] + 1) < n_valid[:, None]
+        crossing = (sign[:, :-1] * sign[:, 1:] < 0) & pair_ok
+        mag = np.abs(values)
+        inner_ok = (k[:, 1:-1] >= 1) & (k[:, 1:-1] < n_valid[:, None] - 1)
+        left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
+        is_min = (mid <= left) & (mid < right) & (mid < screen)
+        same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
+        touch = is_min & same & inner_ok
+        exact = (sign[:, 1:-1] == 0) & inner_ok
+        for mask, offset, is_touch in ((crossing, 0, False), (touch, 1, True), (exact, 1, False)):
+            r, c = np.nonzero(mask)
+            runs.append(r)
+            ks.append(c + offset)
+            which.append(np.full(len(r), index))
+            touching.append(np.full(len(r), is_touch))
+    return tuple(np.concatenate(a) for a in (runs, ks, which, touching))
+
+
+def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None):
+    """Events and torque verdicts of every run of a simulated chunk, as ``find_events`` + ``torque_verdicts``.
+
+    Returns
+    -------
+    list of list of dict
+        Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact``, and for
+        DK events ``torque_verdict`` and ``torque_growth``.
+    """
+    options = structure.event_options
+    b = q.shape[0]
+    dense = _Dense(models, q, n_valid, step, structure.correction_iterations, options.time_tol)
+    t_last = (n_valid - 1) * step
+    runs, ks, which, touching = _candidates(measures, n_valid, options.screen)
+    enough = n_valid[runs] >= 3
+    runs, ks, which, touching = runs[enough], ks[enough], which[enough], touching[enough]
+    st = step[runs]
+    lo = np.where(touching, (ks - 1) * st, ks * st)
+    hi = np.minimum(ks + 1, n_valid[runs] - 1) * st
+    times = dense.roots(runs, lo, hi, which, touching)
+    keep = np.isfinite(times)
+    located = np.nonzero(keep)[0]
+    if located.size:
+        at = dense.describe(runs[located], times[located])["values"][np.arange(located.size), which[located]]
+        keep[located[touching[located] & (np.abs(at) > options.singular_tol)]] = False
+    runs, times, which, touching = runs[keep], times[keep], which[keep], touching[keep]
+
+    # Dual self-motion: re-located at the simple zero of joint_share, as find_events does.
+    dk = np.nonzero(which == 0)[0]
+    if dk.size:
+        r, centre = runs[dk], times[dk]
+        near = dense.roots(
+            r, np.maximum(0.0, centre - step[r]), np.minimum(t_last[r], centre + step[r]), np.full(dk.size, 2), np.ones(dk.size, bool)
+        )
+        ok = np.isfinite(near)
+        if ok.any():
+            share = dense.describe(r[ok], near[ok])["values"][:, 2]
+            moved = dk[ok][share <= options.zero_tol**2]
+            times[moved] = near[ok][share <= options.zero_tol**2]
+
+    # Sort and merge per run (few events: a plain loop over events, not over samples).
+    order = np.lexsort((times, runs))
+    window = max(1e3 * options.time_tol, 1e-9)
+    merged: list[list[list]] = [[] for _ in range(b)]
+    sources = np.where(which == 0, "dk", "ik")
+    contacts = np.where(touching, "touching", "crossing")
+    for i in order:
+        events = merged[runs[i]]
+        time, source, contact = float(times[i]), str(sources[i]), str(contacts[i])
+        if events and abs(time - events[-1][0]) <= window:
+            prev_time, prev_source, prev_contact = events[-1]
+            if prev_source != source:
+                keep_time = time if source == "ik" else prev_time
+                events[-1] = [keep_time, "dk+ik", prev_contact if prev_contact == contact else "crossing"]
+            continue
+        events.append([time, source, contact])
+    for r in np.nonzero(status == Status.STATIONARY_POINT)[0]:
+        merged[r].append([float(t_last[r]), "stationary", "approach"])
+
+    flat_runs = np.array([r for r in range(b) for _ in merged[r]], dtype=int)
+    flat = [e for r in range(b) for e in merged[r]]
+    out: list[list[dict]] = [[] for _ in range(b)]
+    if not flat:
+        return out
+    described = dense.describe(flat_runs, [e[0] for e in flat])
+    nu, values = described["normalized"], described["values"]
+    src = np.array([e[1] for e in flat])
+    zero = np.abs(nu) <= options.zero_tol
+    dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | np.isin(src, ("dk", "dk+ik"))
+    ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | np.isin(src, ("ik", "dk+ik"))
+    kind = np.where(
+        np.all(zero, axis=1), EventKind.STATIONARY_POINT.value,
+        np.where(ik_singular & dk_singular, EventKind.IK_DK_SIMULTANEOUS.value,
+                 np.where(ik_singular, EventKind.TRIVIAL_SELF_MOTION.value,
+                          np.where(np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION.value, EventKind.DK_MASKED.value))),
+    )
+    verdicts = _verdicts(dense, params, flat_runs, flat, described, t_last) if params is not None else {}
+    for i, (r, e) in enumerate(zip(flat_runs, flat)):
+        event = {"t": e[0], "kind": str(kind[i]), "source": e[1], "contact": e[2]}
+        event.update(verdicts.get(i, {}))
+        out[r].append(event)
+    for events in out:
+        events.sort(key=lambda e: e["t"])
+    return out
+
+
+@cached_jit
+def _torque_terms(mech, params, path, law, q):
+    """Per state (vmapped over runs' models): |tau|_max, kernel torque, cond(D_x f)."""
+
+    def one(mech, params, path, law, q):
+        d = inverse_dynamics(mech, params, path, law, q)
+        kernel_torque = (
+            jnp.abs(d["consistency"]) / jnp.maximum(d["sigma_min_dk"], jnp.finfo(q.dtype).tiny)
+            * jnp.linalg.norm(d["d_theta_f"] * d["kernel"])
+        )
+        return jnp.max(jnp.abs(d["tau"])), kernel_torque, d["cond_dk"]
+
+    return jax.vmap(one)(mech, params, path, law, q)
+
+
+def _verdicts(dense: _Dense, params, flat_runs, flat, described, t_last) -> dict[int, dict]:
+    """Torque verdicts of the DK events, as ``scpm.dynamics.analysis.torque_verdicts``."""
+    dk = [i for i, e in enumerate(flat) if e[1] in ("dk", "dk+ik")]
+    if not dk:
+        return {}
+    dk = np.asarray(dk)
+    runs = flat_runs[dk]
+    event_t = np.array([flat[i][0] for i in dk])
+    offsets = dense.step[runs][:, None] * _OFFSETS[None, :]
+    times = np.stack([event_t[:, None] - offsets, event_t[:, None] + offsets], axis=1)  # (E, 2, O)
+    inside = (times >= 0.0) & (times <= t_last[runs][:, None, None])
+    clipped = np.clip(times, 0.0, t_last[runs][:, None, None])
+    states = dense.describe(np.repeat(runs, times[0].size), clipped.ravel())["q"]
+    # The single run evaluates the event itself at its (s, theta_a), the description's q.
+    at_event = described["q"][dk]
+    all_states = np.concatenate([at_event, states])
+    all_runs = np.concatenate([runs, np.repeat(runs, times[0].size)])
+    parts = []
+    for start, used, pad in _blocks(len(all_runs)):
+        idx = np.concatenate([np.arange(start, start + used), np.full(pad, start + used - 1)])
+        mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[all_runs[idx]], dense.models)
+        p = jax.tree_util.tree_map(lambda leaf: leaf[all_runs[idx]], params)
+        parts.append([np.asarray(v)[:used] for v in _torque_terms(mech, p, path, law, all_states[idx])])
+    torque, kernel, cond = (np.concatenate([part[j] for part in parts]) for j in range(3))
+    e = len(dk)
+    shape = (e, 2, len(_OFFSETS))
+    kernel, torque, usable = kernel[e:].reshape(shape), torque[e:].reshape(shape), ((cond[e:] <= RELIABLE_COND).reshape(shape) & inside)
+    out = {}
+    for j, i in enumerate(dk):
+        growth = 1.0
+        for side in range(2):
+            kept = kernel[j, side][usable[j, side]]
+            if kept.size >= 2:
+                floor = 1e-3 * torque[j, side, 0] + np.finfo(float).tiny
+                growth = max(growth, float(max(kept[1:].max(), floor) / max(kept[0], floor)))
+        out[int(i)] = {
+            "torque_growth": growth,
+            "torque_verdict": "torque_consistent" if growth <= GROWTH_LIMIT else "torque_infeasible",
+        }
+    return out

@@ -1,0 +1,111 @@
+"""Singularity maps against single-state determinants and the five-bar's geometry."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from scpm import FiveBar, ThreeRRR
+from scpm.studies.maps import (
+    singularity_map,
+    touching_points,
+    working_modes,
+    zero_crossings,
+)
+
+RES = 201
+
+
+@pytest.fixture(scope="module")
+def five_bar_map():
+    mech = FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0))
+    xs, ys = np.linspace(-1.1, 1.1, RES), np.linspace(-1.8, 1.8, RES)
+    return mech, xs, ys, singularity_map(mech, (xs, ys))
+
+
+@jax.jit
+def _rods(mech, x, mode):
+    """Rod vectors x - B_i (k, 2, 2) and elbows (k, 2, 2) at points x (k, 2), from the IK."""
+    elbows = jax.vmap(lambda p: mech.elbows(mech.inverse_kinematics(p, mode)))(x)
+    return x[:, None, :] - elbows, elbows
+
+
+def test_grid_values_match_single_states(five_bar_map, rng):
+    mech, xs, ys, smap = five_bar_map
+    reach = smap["reachable"]
+    for j, mode in enumerate(smap.working_modes):
+        rows, cols = np.nonzero(reach[j])
+        for k in rng.choice(len(rows), 8, replace=False):
+            x = np.array([xs[cols[k]], ys[rows[k]]])
+            theta = np.asarray(mech.inverse_kinematics(jnp.asarray(x), jnp.asarray(mode)))
+            d_x_f = np.asarray(jax.jacfwd(mech.constraint)(jnp.asarray(x), jnp.asarray(theta)))
+            # D_theta f by central differences: an independent route to det D_theta f.
+            h = 1e-6
+            f = lambda th: np.asarray(mech.constraint(jnp.asarray(x), jnp.asarray(th)))
+            d_theta = [(f(theta + h * e) - f(theta - h * e))[i] / (2 * h) for i, e in enumerate(np.eye(2))]
+            assert smap["det_dk"][j, rows[k], cols[k]] == pytest.approx(np.linalg.det(d_x_f), abs=1e-12)
+            assert smap["det_ik"][j, rows[k], cols[k]] == pytest.approx(np.prod(d_theta), rel=1e-6, abs=1e-8)
+            assert smap["cond_dk"][j, rows[k], cols[k]] == pytest.approx(np.linalg.cond(d_x_f), rel=1e-6)
+            assert np.allclose(smap["theta_a"][j, rows[k], cols[k]], theta)
+
+
+def test_unreachable_is_nan_and_matches_reach_margin(five_bar_map):
+    mech, xs, ys, smap = five_bar_map
+    X, Y = np.meshgrid(xs, ys)
+    margin = np.asarray(jax.vmap(mech.reach_margin)(jnp.asarray(np.stack([X.ravel(), Y.ravel()], 1))))
+    expected = np.all(margin >= 0, axis=1).reshape(X.shape)
+    assert 0.2 < expected.mean() < 0.9
+    for j in range(len(smap.working_modes)):
+        assert np.array_equal(smap["reachable"][j], expected)
+        assert np.all(np.isnan(smap["det_dk"][j][~expected])) and np.all(np.isfinite(smap["det_dk"][j][expected]))
+        assert np.all(np.isfinite(smap["cond_dk"][j][expected]))
+
+
+def test_dk_locus_through_coincident_elbows(five_bar_map):
+    """(0, 1): both elbows at the origin in mode (+1, -1), rods collinear in (-1, +1)."""
+    mech, xs, ys, smap = five_bar_map
+    h = xs[1] - xs[0]
+    modes = [tuple(m) for m in smap.working_modes]
+    single = singularity_map(mech, (np.array([0.0]), np.array([1.0])))
+    for mode in ((1, -1), (-1, 1)):
+        assert abs(single["det_dk"][modes.index(mode), 0, 0]) < 1e-12
+    # Mode (+1, -1): a curve of coincident elbows where det D_x f touches zero.
+    j = modes.index((1, -1))
+    touch = touching_points(smap["dk_measure"][j], xs, ys)
+    assert np.min(np.linalg.norm(touch - [0.0, 1.0], axis=1)) < h
+    _, elbows = _rods(mech, jnp.asarray(touch), jnp.asarray((1, -1)))
+    assert len(touch) > 50 and np.all(np.linalg.norm(elbows[:, 0] - elbows[:, 1], axis=1) < 10 * h)
+    # Mode (-1, +1): det D_x f changes sign through (0, 1), the rods collinear there.
+    j = modes.index((-1, 1))
+    crossings = zero_crossings(smap["det_dk"][j], xs, ys)
+    assert np.min(np.linalg.norm(crossings - [0.0, 1.0], axis=1)) < h
+
+
+@pytest.mark.parametrize("mode_index", range(4))
+def test_sign_change_locus_is_collinear_rods(five_bar_map, mode_index):
+    mech, xs, ys, smap = five_bar_map
+    h = xs[1] - xs[0]
+    mode = smap.working_modes[mode_index]
+    crossings = zero_crossings(smap["det_dk"][mode_index], xs, ys)
+    assert len(crossings) > 50
+    rods, _ = (np.asarray(v) for v in _rods(mech, jnp.asarray(crossings), jnp.asarray(mode)))
+    sine = np.abs(rods[:, 0, 0] * rods[:, 1, 1] - rods[:, 0, 1] * rods[:, 1, 0]) / np.prod(np.linalg.norm(rods, axis=2), axis=1)
+    assert np.all(sine < 5 * h)
+
+
+def test_three_rrr_volume_against_single_states(rng):
+    mech = ThreeRRR.create()
+    xs, ys, phis = np.linspace(-0.5, 0.5, 21), np.linspace(-0.5, 0.5, 21), np.array([0.0, 0.1])
+    volume = singularity_map(mech, (xs, ys, phis), free=(0, 1, 2), modes=working_modes(3)[:2])
+    assert volume["det_dk"].shape == (2, 2, 21, 21)
+    found = np.nonzero(volume["reachable"])
+    assert len(found[0]) > 20
+    for k in rng.choice(len(found[0]), 5, replace=False):
+        j, p, r, c = (int(v[k]) for v in found)
+        x = jnp.asarray([xs[c], ys[r], phis[p]])
+        theta = mech.inverse_kinematics(x, jnp.asarray(volume.working_modes[j]))
+        d_x_f = np.asarray(jax.jacfwd(mech.constraint)(x, theta))
+        assert volume["det_dk"][j, p, r, c] == pytest.approx(np.linalg.det(d_x_f), rel=1e-9, abs=1e-12)
+        assert volume["cond_dk"][j, p, r, c] == pytest.approx(np.linalg.cond(d_x_f), rel=1e-6)

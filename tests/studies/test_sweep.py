@@ -1,0 +1,192 @@
+"""Sweeps: the batched rows against the single-run pipeline, Dask, lost workers, resume."""
+
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import jax
+import numpy as np
+import pytest
+
+from scpm import _cache
+from scpm.io.scenario import ScenarioError, parse_scenario, run_scenario
+from scpm.studies.sweep import load_sweep, parse_sweep, read_table, run_sweep
+
+# One structure for every test (3 s at 0.01 s, chunks of 4): each compiled program is
+# built once, and kept in the persistent cache that the Dask workers and CLI share.
+SWEEP = """
+[sweep]
+chunk = 4
+seed = 5
+
+[scenario]
+mechanism = {kind = "five_bar", a = [1.0, 1.0], l = [1.0, 1.0], m = [1.0, 1.0]}
+path = {kind = "line", point = [0.0, 1.0], direction = [1.0, 0.0]}
+start = {s = -0.7, working_mode = [1, -1]}
+motion = {b = 1.0, duration = 3.0, step = 0.01}
+dynamics = {output_mass = 1.0, elbow_masses = [0.01, 0.01], gravity = [0.0, 0.0]}
+
+[[parameter]]
+key = "start.s"
+values = [-0.75, -0.7, 0.3, 0.6]
+
+[[parameter]]
+key = "mechanism.m"
+values = [[1.0, 1.0], [1.1, 0.9], [-1.0, 1.0]]
+
+[[parameter]]
+key = "motion.b"
+random = "uniform"
+low = 0.8
+high = 1.2
+"""
+
+
+@pytest.fixture(scope="module")
+def cache_dir():
+    folder = os.environ.get("SCPM_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "scpm")
+    _cache.enable(folder)
+    yield folder
+    _cache._folder = None
+    jax.config.update("jax_compilation_cache_dir", None)
+
+
+@pytest.fixture(scope="module")
+def sweep_file(tmp_path_factory):
+    file = tmp_path_factory.mktemp("sweep") / "study.toml"
+    file.write_text(SWEEP)
+    return file
+
+
+@pytest.fixture(scope="module")
+def reference(cache_dir, sweep_file, tmp_path_factory):
+    sweep = load_sweep(sweep_file)
+    out = tmp_path_factory.mktemp("in_process")
+    file, rows, computed = run_sweep(sweep, out, progress=False)
+    return sweep, file.read_text(), rows, computed
+
+
+def test_sweep_file_errors_name_the_field(tmp_path):
+    base = {"sweep": {"scenario": "demo"}}
+    with pytest.raises(ScenarioError, match=r"^parameter\[0\]\.key: "):
+        parse_sweep({**base, "parameter": [{"key": "geometry.m", "values": [1]}]}, folder=tmp_path)
+    with pytest.raises(ScenarioError, match=r"^parameter\[0\]\.count: "):
+        parse_sweep({**base, "parameter": [{"key": "start.s", "range": [0, 1]}]}, folder=tmp_path)
+    with pytest.raises(ScenarioError, match=r"^sweep\.scenario: "):
+        parse_sweep({"sweep": {"scenario": "nowhere.toml"}, "parameter": [{"key": "start.s", "values": [0]}]}, folder=tmp_path)
+    sweep = parse_sweep({**base, "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
+                         "parameter": [{"key": "start.s", "values": [0.0, 0.1]}, {"key": "motion.b", "random": "uniform", "low": 1, "high": 2}]})
+    assert len(sweep.runs) == 4 and len({r["motion.b"] for r in sweep.runs}) == 4
+    assert sweep.runs == parse_sweep({**base, "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
+                                      "parameter": [{"key": "start.s", "values": [0.0, 0.1]}, {"key": "motion.b", "random": "uniform", "low": 1, "high": 2}]}).runs
+
+
+def test_failed_runs_are_rows_with_their_error(reference):
+    sweep, _, rows, computed = reference
+    assert len(rows) == len(sweep.runs) == 12 and computed == [0, 1, 2]
+    by_run = {r["run"]: r for r in rows}
+    for run, params in enumerate(sweep.runs):
+        row = by_run[run]
+        if params["mechanism.m"][0] < 0:
+            assert row["status"] == "error" and row["error"].startswith("mechanism.m: lengths must be positive")
+        elif params["start.s"] == -0.75 and params["mechanism.m"] == [1.0, 1.0]:
+            assert row["status"] == "error" and "out of reach of sub-chain 1" in row["error"]
+        else:
+            assert row["status"] == "completed", row
+
+
+def test_batched_rows_match_the_single_run_pipeline(reference):
+    """Independent route: simulate + find_events + with_dynamics, one run at a time."""
+    sweep, _, rows, _ = reference
+    checked = 0
+    for row in rows:
+        if row["status"] == "error":
+            continue
+        data = copy.deepcopy(sweep.base)
+        for key, value in sweep.runs[row["run"]].items():
+            section, name = key.split(".")
+            data[section][name] = value
+        result = run_scenario(parse_scenario(data))
+        kinds = [e.kind.value for e in result.events]
+        verdicts = [(e.dynamics or {}).get("torque_verdict") for e in result.events]
+        for kind in ("trivial_self_motion", "dual_self_motion", "stationary_point", "dk_masked", "ik_dk_simultaneous"):
+            assert row[f"n_{kind}"] == kinds.count(kind), (row["run"], kind)
+        assert row["n_torque_consistent"] == verdicts.count("torque_consistent")
+        assert row["n_torque_infeasible"] == verdicts.count("torque_infeasible")
+        assert row["peak_tau"] == pytest.approx(np.abs(result["tau"]).max(), rel=1e-9)
+        assert row["max_residual"] == pytest.approx(result["residual"].max(), abs=1e-14)
+        assert row["max_cond"] == pytest.approx(result["cond_dk"].max(), rel=1e-4)
+        assert row["n_samples"] == len(result.t) and row["status"] == result.status.name.lower()
+        checked += 1
+    assert checked >= 6
+    assert any(r["n_dual_self_motion"] for r in rows) and any(r["n_dk_masked"] for r in rows)
+    assert any(r["n_torque_infeasible"] for r in rows if r["status"] != "error")
+
+
+@pytest.fixture
+def cluster():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None, worker_dashboard_address=None) as local:
+        yield local
+
+
+def test_distributed_run_equals_in_process_row_by_row(reference, cluster, tmp_path):
+    sweep, csv_text, _, _ = reference
+    file, rows, computed = run_sweep(sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False)
+    assert computed == [0, 1, 2]
+    assert read_table(file) == read_table_text(csv_text, tmp_path)
+
+
+def read_table_text(text, folder):
+    copy_file = folder / "reference.csv"
+    copy_file.write_text(text)
+    return read_table(copy_file)
+
+
+def test_sweep_completes_when_a_worker_dies(reference, cluster, tmp_path):
+    from distributed import Client
+
+    sweep, csv_text, _, _ = reference
+    with Client(cluster.scheduler_address) as client:
+        pids = client.run(os.getpid)
+    outcome = {}
+    worker = threading.Thread(target=lambda: outcome.update(result=run_sweep(sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False)))
+    worker.start()
+    deadline = time.monotonic() + 240
+    while not list((tmp_path / "chunks").glob("*.json")) and time.monotonic() < deadline and worker.is_alive():
+        time.sleep(0.05)
+    done_at_kill = len(list((tmp_path / "chunks").glob("*.json")))
+    os.kill(next(iter(pids.values())), signal.SIGKILL)
+    worker.join(300)
+    assert "result" in outcome
+    assert done_at_kill < sweep.n_chunks  # the worker died while the sweep was running
+    assert read_table(outcome["result"][0]) == read_table_text(csv_text, tmp_path)
+
+
+def test_resume_after_killing_the_client_computes_only_missing_chunks(reference, cache_dir, sweep_file, tmp_path):
+    sweep, csv_text, _, _ = reference
+    env = {**os.environ, "SCPM_CACHE_DIR": cache_dir}
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "scpm", "sweep", str(sweep_file), "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 240
+    while not list((out / "chunks").glob("*.json")) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(30)
+    done = {int(f.stem): f.stat().st_mtime_ns for f in (out / "chunks").glob("*.json")}
+    assert 1 <= len(done) < sweep.n_chunks and not (out / "summary.csv").exists()
+    resumed = subprocess.run(command + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    missing = sorted(set(range(sweep.n_chunks)) - set(done))
+    assert f"computed chunks {missing}" in resumed.stdout
+    assert {i: (out / "chunks" / f"{i:05d}.json").stat().st_mtime_ns for i in done} == done
+    assert read_table(out / "summary.csv") == read_table_text(csv_text, tmp_path)
+    assert (out / "summary.png").exists()
