@@ -131,3 +131,13 @@ def test_missing_scenario_file(tmp_path):
     assert proc.returncode == 2
     assert "nope.toml" in proc.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_help_lists_every_subcommand():
+    from scpm.cli import COMMANDS
+
+    proc = run_scpm("--help")
+    assert proc.returncode == 0
+    section = proc.stdout.split("positional arguments:")[1].split("options:")[0]
+    listed = [line.split()[0] for line in section.splitlines()[2:] if line.startswith("    ") and not line.startswith("     ")]
+    assert listed == list(COMMANDS)

@@ -96,9 +96,12 @@ class Scenario:
     name: str = "scenario"
     dynamics: DynamicParameters | None = None
     derivatives: str = "exact"
+    torque_limits: np.ndarray | None = None  # [limits] torque, shape (n,) [N m]
+    joint_speed_limits: np.ndarray | None = None  # [limits] joint_speed, shape (n,) [rad/s]
+    plan: dict | None = None  # [plan] settings of ``scpm plan`` (see _plan)
 
 
-_TOP_LEVEL = {"mechanism", "path", "start", "motion", "events", "dynamics"}
+_TOP_LEVEL = {"mechanism", "path", "start", "motion", "events", "dynamics", "limits", "plan"}
 
 
 def load_scenario(file: str | FilePath) -> Scenario:
@@ -131,6 +134,7 @@ def parse_scenario(data: dict[str, Any], *, name: str = "scenario") -> Scenario:
     _no_unknown_keys("events", events, {f.name for f in dataclasses.fields(EventOptions)})
     event_options = EventOptions(**{k: _positive(f"events.{k}", v) for k, v in events.items()})
     dynamics, derivatives = _dynamics(data.get("dynamics"), mechanism)
+    torque_limits, joint_speed_limits = _limits(data.get("limits"), mechanism.n)
     return Scenario(
         mechanism=mechanism,
         path=path,
@@ -140,6 +144,9 @@ def parse_scenario(data: dict[str, Any], *, name: str = "scenario") -> Scenario:
         name=name,
         dynamics=dynamics,
         derivatives=derivatives,
+        torque_limits=torque_limits,
+        joint_speed_limits=joint_speed_limits,
+        plan=_plan(data.get("plan")),
         **motion_options,
     )
 
@@ -197,6 +204,37 @@ def _dynamics(table, mechanism: Mechanism) -> tuple[DynamicParameters | None, st
         return mechanism.dynamic_parameters(**kwargs), derivatives
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
+
+
+def _limits(table, n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The optional ``[limits]`` table: ``torque`` [N m] and ``joint_speed`` [rad/s], one value or one per actuator."""
+    if table is None:
+        return None, None
+    if not isinstance(table, dict):
+        raise ScenarioError("limits: must be a table")
+    _no_unknown_keys("limits", table, {"torque", "joint_speed"})
+    out = []
+    for key in ("torque", "joint_speed"):
+        if key not in table:
+            out.append(None)
+            continue
+        values = _numbers(f"limits.{key}", table[key])
+        if len(values) not in (1, n):
+            raise ScenarioError(f"limits.{key}: expected 1 or {n} values, got {len(values)}")
+        if not all(v > 0 for v in values):
+            raise ScenarioError(f"limits.{key}: must be positive, got {values}")
+        out.append(np.broadcast_to(np.asarray(values, dtype=float), (n,)).copy())
+    return out[0], out[1]
+
+
+def _plan(table) -> dict | None:
+    """The optional ``[plan]`` table: ``crossing_speed`` [path units/s] and ``gate_radius``."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise ScenarioError("plan: must be a table")
+    _no_unknown_keys("plan", table, {"crossing_speed", "gate_radius"})
+    return {key: _positive(f"plan.{key}", value) for key, value in table.items()}
 
 
 # -- helpers -----------------------------------------------------------------------

@@ -1,0 +1,76 @@
+"""``scpm plan SCENARIO --out DIR``: a time law through DK singularities within the torque limits.
+
+Writes the planned trajectory in the format of ``scpm simulate`` (trajectory.npz,
+trajectory.csv, events.json), plan.json (the planner's findings and the
+forward-dynamics checks) and plan.png (natural against planned motion). When no
+feasible time law exists it says why on stderr, writes nothing and exits with 1.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path as FilePath
+
+from scpm.commands._common import EXIT_FAILED, EXIT_OK
+
+
+def add_parser(commands) -> None:
+    plan = commands.add_parser("plan", help="plan a time law through DK singularities within the scenario's torque limits")
+    plan.add_argument("scenario", type=FilePath, help="scenario file (TOML) with [dynamics] and [limits]")
+    plan.add_argument("--out", type=FilePath, required=True, help="folder for the planned trajectory, plan.json and plan.png")
+    plan.set_defaults(run=run)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    from scpm.io.results import _atomic_write, format_events, write_results
+    from scpm.io.scenario import load_scenario
+    from scpm.planner.plan import plan_scenario, summary_document
+    from scpm.planner.verify import forward_check, replay_check
+
+    scenario = load_scenario(args.scenario)
+    result = plan_scenario(scenario)
+    if not result.feasible:
+        print(f"scpm: plan: no feasible time law within the limits: {result.reason}", file=sys.stderr)
+        return EXIT_FAILED
+    mech, params, path, law = scenario.mechanism, scenario.dynamics, scenario.path, result.law
+    planned = result.planned
+    # the independent check: every planned sample and the 1e-4 s grids around the crossings
+    checks = []
+    for fine in result.fine:
+        states = np.concatenate([planned.q, fine["q_planned"]])
+        torques = np.concatenate([planned["tau"], fine["tau_planned"]])
+        forward = forward_check(mech, params, path, law, states, torques)
+        replayed = replay_check(mech, params, path, law, planned, fine["crossing_planned"])
+        checks.append(
+            {
+                "t_crossing": fine["crossing_planned"],
+                "forward_max_relative_error": float(forward["error"].max()),
+                "constraint_rank_ratio_min": float(forward["constraint_rank_ratio"].min()),
+                "replay_max_joint_deviation": float(replayed["deviation"].max()),
+                "replay_max_output_deviation": float(replayed["output_deviation"].max()),
+                "replay_max_closure_residual": float(replayed["closure"].max()),
+                "replay_window": [float(replayed["t"][0]), float(replayed["t"][-1])],
+            }
+        )
+    from scpm.plotting.planning import planning_figure
+
+    files = write_results(planned, args.out)
+    doc = summary_document(result, scenario)
+    doc["checks"] = checks
+    files["plan.json"] = args.out / "plan.json"
+    _atomic_write(files["plan.json"], lambda tmp: tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8"))
+    files["plan.png"] = planning_figure(result, scenario.torque_limits, args.out / "plan.png", title=f"{scenario.name}: planned time law")
+    print(format_events(planned))
+    print()
+    print(result.reason)
+    for check in checks:
+        print(
+            f"forward dynamics at t = {check['t_crossing']:.4f} s: accelerations reproduced to {check['forward_max_relative_error']:.1e} "
+            f"(relative); open-loop replay over {check['replay_window'][0]:.3f}-{check['replay_window'][1]:.3f} s stays within "
+            f"{check['replay_max_joint_deviation']:.1e} rad of the plan"
+        )
+    print("wrote " + ", ".join(str(f) for f in files.values()))
+    return EXIT_OK

@@ -1,0 +1,108 @@
+"""Independent checks of a planned motion with the closed-loop forward dynamics.
+
+(a) ``forward_check``: the planned torques, fed into the forward dynamics in all joint
+coordinates (``scpm.dynamics.forward``), give back the planned accelerations at every
+state. (b) ``replay_check``: the forward dynamics integrated open loop with the planned
+torque schedule, from a planned state before a crossing to one after it, stays on the
+planned motion.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from scpm._cache import cached_jit
+from scpm.dynamics.analysis import trajectory_dynamics
+from scpm.dynamics.forward import forward_dynamics_batch, replay
+from scpm.dynamics.kinematics import chain_state
+from scpm.sc.events import DenseOutput
+
+
+@cached_jit
+def _joint_states(mech, path, law, q):
+    """z, dz, ddz (N, n + n k) with the chart at each state's own pose (xi = 0), and the poses x (N, n)."""
+
+    def one(q):
+        st = chain_state(mech, path, law, q)
+        zero = jnp.zeros(mech.n, dtype=q.dtype)
+        return (
+            st["x"],
+            jnp.concatenate([zero, st["phi"].ravel()]),
+            jnp.concatenate([st["dx"], st["dphi"].ravel()]),
+            jnp.concatenate([st["ddx"], st["ddphi"].ravel()]),
+        )
+
+    return jax.vmap(one)(q)
+
+
+def forward_check(mech, params, path, law, q, tau) -> dict[str, np.ndarray]:
+    """Forward dynamics under the planned torques against the planned accelerations.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n+1)
+        Planned states [s, theta_a].
+    tau : ndarray, shape (N, n)
+        Planned torques there [N m].
+
+    Returns
+    -------
+    dict of ndarray, shape (N,)
+        ``error`` = max |z''_forward - z''_planned| / max |z''_planned| per state
+        (relative, all coordinates: output, active and passive joints),
+        ``constraint_rank_ratio`` = sigma_min / sigma_max of the constraint Jacobian.
+    """
+    x, z, dz, ddz = (np.asarray(v) for v in _joint_states(mech, path, law, jnp.asarray(q)))
+    out = forward_dynamics_batch(mech, params, jnp.asarray(x), jnp.asarray(z), jnp.asarray(dz), jnp.asarray(tau))
+    ddz_forward = np.asarray(out["ddz"])
+    scale = np.maximum(np.max(np.abs(ddz), axis=1), np.finfo(float).tiny)
+    return {
+        "error": np.max(np.abs(ddz_forward - ddz), axis=1) / scale,
+        "constraint_rank_ratio": np.asarray(out["constraint_rank_ratio"]),
+    }
+
+
+def replay_check(mech, params, path, law, result, t_crossing: float, *, half_width: float = 0.05, step: float = 1e-4) -> dict:
+    """Open-loop replay of the forward dynamics across a crossing with the planned torques.
+
+    Starts from the planned state at t_crossing - half_width and integrates to
+    t_crossing + half_width with RK4 (``step``), the torques of the planned law taken at
+    every half step on the planned trajectory; no constraint stabilisation.
+
+    Returns
+    -------
+    dict
+        ``t`` (M,), ``deviation`` (M,) = max |phi_replay - phi_planned| over all joints [rad],
+        ``output_deviation`` (M,) = |x_replay - x_planned| [path units], ``closure`` (M,) =
+        max |Phi| of the replay.
+    """
+    n_steps = int(round(2 * half_width / step))
+    start = max(result.t[0], t_crossing - half_width)
+    times = start + 0.5 * step * np.arange(2 * n_steps + 1)
+    dense = DenseOutput(mech, path, law, result.t, result.q, 1, 1e-12)
+    q = dense.describe(times)["q"]
+    tau = trajectory_dynamics(mech, params, path, law, q)["tau"]
+    x, z, dz, _ = (np.asarray(v) for v in _joint_states(mech, path, law, jnp.asarray(q)))
+    x_ref = x[0]
+    zs, _ = replay(mech, params, jnp.asarray(x_ref), jnp.asarray(z[0]), jnp.asarray(dz[0]), jnp.asarray(tau), jnp.asarray(step))
+    zs = np.asarray(zs)
+    planned = z[::2]
+    x_replay = zs[:, : mech.n] + x_ref  # planar chart: retract(x_ref, xi) = x_ref + xi
+    closure = np.asarray(jax.jit(jax.vmap(partial(_closure, mech, jnp.asarray(x_ref))))(jnp.asarray(zs)))
+    gap = zs[:, mech.n :] - planned[:, mech.n :]
+    return {
+        "t": times[::2],
+        "deviation": np.max(np.abs(np.angle(np.exp(1j * gap))), axis=1),
+        "output_deviation": np.linalg.norm(x_replay - x[::2], axis=1),
+        "closure": np.max(np.abs(closure), axis=1),
+    }
+
+
+def _closure(mech, x_ref, z):
+    from scpm.dynamics.forward import closures
+
+    return closures(mech, x_ref, z)
