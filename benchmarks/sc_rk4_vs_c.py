@@ -13,7 +13,9 @@ Both sides integrate the same ODE with the same integrator and the same per-step
   check, and the sample stored in a (n_steps + 1, 3) array.
 
 The JAX side is ``scpm.sc.integrator.integrate`` unchanged, timed after compilation for
-several ``unroll`` values. The C side is written to a temporary directory, compiled with
+several ``unroll`` values. The runs are interleaved (each round: C once, then every JAX
+program once), and "JAX/C per round" is the median over rounds of the ratio within a
+round, the steadiest figure on a loaded machine. The C side is written to a temporary directory, compiled with
 ``gcc -O2 -lm`` and timed inside the program (clock_gettime around the loop); the
 subprocess wall time is reported separately.
 
@@ -254,8 +256,9 @@ class CReference:
 
 
 # -- timing helpers ---------------------------------------------------------------------
-def time_jax(fn, repeats):
-    jax.block_until_ready(fn())  # compile + warm up
+def time_jax(fn, repeats, warm=True):
+    if warm:
+        jax.block_until_ready(fn())  # compile + warm up
     times = []
     for _ in range(repeats):
         t = time.perf_counter()
@@ -334,13 +337,28 @@ def main(argv=None):
               f"JAX open loop (correction_iterations=0) {res_open:.3e}, C with correction {res_c:.3e}")
         results["residual"] = {"jax_corrected": res_corr, "jax_open_loop": res_open, "c_corrected": res_c}
 
-        # timings: C, then JAX for each unroll
+        # Timings, interleaved: every round runs C once, then each JAX program once, so
+        # that a change in the load of a shared machine hits both sides alike.
+        # The last program has the model baked in as compile-time constants: what scpm
+        # gives up so that a new geometry or time law reuses the compiled program.
+        programs, compile_s = {}, {}
+        for u in UNROLLS:
+            programs[u] = lambda u=u: jax_run(u)
+        constant = jax.jit(lambda q: integrate.__wrapped__(mech, path, law, q, step, n_steps=n_steps))
+        programs["constant"] = lambda: constant(q0)
+        for key, fn in programs.items():
+            t = time.perf_counter()
+            jax.block_until_ready(fn())  # compile (unroll=1 is already compiled) + warm up
+            compile_s[key] = time.perf_counter() - t
         cref.run(mech, path, law, q0, n_steps)  # warm the binary and the page cache
         c_loop, c_wall = [], []
+        times = {key: [] for key in programs}
         for _ in range(repeats):
             lt, wt, _, _ = cref.run(mech, path, law, q0, n_steps)
             c_loop.append(lt)
             c_wall.append(wt)
+            for key, fn in programs.items():
+                times[key].extend(time_jax(fn, 1, warm=False))
         c_med = statistics.median(c_loop)
         c_sps = n_steps / c_med
         results["c"] = {"loop_s": c_loop, "wall_s": c_wall, "median_loop_s": c_med,
@@ -348,39 +366,33 @@ def main(argv=None):
 
         rows = []
         for u in UNROLLS:
-            t = time.perf_counter()
-            jax.block_until_ready(jax_run(u))
-            compile_s = time.perf_counter() - t
-            times = time_jax(lambda u=u: jax_run(u), repeats)
-            med = statistics.median(times)
-            rows.append({"unroll": u, "compile_s": compile_s, "times_s": times, "median_s": med,
-                         "min_s": min(times), "steps_per_s": n_steps / med, "ratio": (n_steps / med) / c_sps})
+            med = statistics.median(times[u])
+            per_round = statistics.median(c / j for c, j in zip(c_loop, times[u]))
+            rows.append({"unroll": u, "compile_s": compile_s[u], "times_s": times[u], "median_s": med,
+                         "min_s": min(times[u]), "steps_per_s": n_steps / med, "ratio": (n_steps / med) / c_sps,
+                         "ratio_per_round_median": per_round})
         results["jax"] = rows
 
         print(f"\n{'':<34}{'median s':>10}{'min s':>10}{'steps/s':>12}{'us/step':>9}{'JAX/C':>8}"
-              f"{'compile s':>11}")
-        print("-" * 94)
+              f"{'compile s':>11}{'JAX/C per round':>17}")
+        print("-" * 111)
         print(_row("C gcc -O2, clock around loop", c_med, min(c_loop), n_steps, c_sps))
         wall = statistics.median(c_wall)
         print(_row("C subprocess wall (incl. exec)", wall, min(c_wall), n_steps, c_sps, ratio=False))
         for r in rows:
             print(_row(f"JAX integrate unroll={r['unroll']}", r["median_s"], r["min_s"], n_steps, c_sps,
-                       f"{r['compile_s']:>11.2f}"))
+                       f"{r['compile_s']:>11.2f}{r['ratio_per_round_median']:>17.3f}"))
 
-        # The same loop with the model as compile-time constants: what scpm gives up so
-        # that a new geometry or time law reuses the compiled program.
-        constant = jax.jit(lambda q: integrate.__wrapped__(mech, path, law, q, step, n_steps=n_steps))
-        jax.block_until_ready(constant(q0))
-        times = time_jax(lambda: constant(q0), repeats)
-        med = statistics.median(times)
+        med = statistics.median(times["constant"])
         results["jax_constant_model"] = {"median_s": med, "steps_per_s": n_steps / med, "ratio": (n_steps / med) / c_sps}
-        print(_row("JAX, model as constants (unroll=1)", med, min(times), n_steps, c_sps))
+        print(_row("JAX, model as constants (unroll=1)", med, min(times["constant"]), n_steps, c_sps))
 
     best = max(rows, key=lambda r: r["steps_per_s"])
     results["best"] = {"unroll": best["unroll"], "jax_steps_per_s": best["steps_per_s"],
-                       "c_steps_per_s": c_sps, "ratio": best["ratio"]}
+                       "c_steps_per_s": c_sps, "ratio": best["ratio"],
+                       "ratio_per_round_median": best["ratio_per_round_median"]}
     print(f"\nbest: unroll={best['unroll']}  jax {best['steps_per_s']:.4g} steps/s  "
-          f"C {c_sps:.4g} steps/s  ratio {best['ratio']:.3f}")
+          f"C {c_sps:.4g} steps/s  ratio {best['ratio']:.3f} (per round {best['ratio_per_round_median']:.3f})")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

@@ -7,7 +7,8 @@ compilation, with medians over ``--repeats`` runs, per state:
 
 (a) ``trajectory_dynamics(..., derivatives="exact")`` end to end on the trajectory's q:
     passive-joint kinematics and accelerations by automatic differentiation
-    (``chain_state``), then the reduced solve (17)-(20), in chunks of 256 states, with
+    (``chain_state``), then the reduced solve (17)-(20), in chunks of 1024 states (one
+    state per natively compiled loop step, ``lax.map``, XLA's fusion pass off), with
     the copy back to NumPy;
 (b) the reduced solve alone, ``jax.jit(jax.vmap(partial(reduced_dynamics, mech, params)))``,
     on joint states precomputed by ``jax.vmap(chain_state)``;
@@ -256,12 +257,17 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
         "scpm_reduced / pin_batched": us_reduced / t["pin_batched"]["us_per_state"],
         "scpm_reduced_big / pin_batched_big": us_big / t["pin_batched_big"]["us_per_state"],
         "scpm_reduced_big / pin_rnea_batched_big": us_big / t["pin_rnea_batched_big"]["us_per_state"],
+        "scpm_trajectory / pin_batched": t["a_trajectory_dynamics"]["us_per_state"] / t["pin_batched"]["us_per_state"],
+        "scpm_trajectory_big / pin_batched_big": t["c_trajectory_dynamics"]["us_per_state"] / t["pin_batched_big"]["us_per_state"],
     }
     print("\ntime ratio scpm / Pinocchio (per state, same joint states; < 1: scpm faster)")
     print(f"  scpm reduced, {n} states / Pinocchio Python loop           : {ratios['scpm_reduced / pin_loop']:8.3f}")
     print(f"  scpm reduced, {n} states / Pinocchio batched               : {ratios['scpm_reduced / pin_batched']:8.3f}")
     print(f"  scpm reduced, {big} states / Pinocchio batched            : {ratios['scpm_reduced_big / pin_batched_big']:8.3f}")
     print(f"  scpm reduced, {big} states / Pinocchio rneaInParallel only: {ratios['scpm_reduced_big / pin_rnea_batched_big']:8.3f}")
+    print("  (scpm end to end, kinematics included, against Pinocchio given the joint states:)")
+    print(f"  scpm trajectory_dynamics, {n} states / Pinocchio batched   : {ratios['scpm_trajectory / pin_batched']:8.3f}")
+    print(f"  scpm trajectory_dynamics, {big} states / Pinocchio batched: {ratios['scpm_trajectory_big / pin_batched_big']:8.3f}")
     results["pinocchio"] = {"installed": True, "version": pin.__version__, "tip_jacobian_max_abs_diff": jac_diff,
                             "regular_states": int(regular.sum()), "max_rel_diff_loop": max_loop,
                             "max_rel_diff_batched": max_batch, "max_rel_diff_all_states": float(np.max(err_loop)),
@@ -494,14 +500,19 @@ def main(argv=None):
         "end_to_end_at_scale_us": t["c_fused"]["us_per_state"],
         "reduced_at_scale_us": t["c_reduced"]["us_per_state"],
         "trajectory_dynamics_us": t["a_trajectory_dynamics"]["us_per_state"],
+        "trajectory_dynamics_big_us": t["c_trajectory_dynamics"]["us_per_state"],
     }
     verdict["target_met_reduced"] = verdict["reduced_at_scale_us"] <= TARGET_US
     verdict["target_met_end_to_end"] = verdict["end_to_end_at_scale_us"] <= TARGET_US
+    # The target proper: torques over a whole trajectory, scpm's own route (a), end to end.
+    verdict["target_met_trajectory"] = max(verdict["trajectory_dynamics_us"], verdict["trajectory_dynamics_big_us"]) <= TARGET_US
     results["verdict"] = verdict
-    print(f"\ntarget <= {TARGET_US:g} us/state: reduced solve at {big} states {verdict['reduced_at_scale_us']:.3f} us "
-          f"({'met' if verdict['target_met_reduced'] else 'NOT met'}); chain_state + reduced at {big} states "
-          f"{verdict['end_to_end_at_scale_us']:.3f} us ({'met' if verdict['target_met_end_to_end'] else 'NOT met'}); "
-          f"trajectory_dynamics on the demo {verdict['trajectory_dynamics_us']:.3f} us")
+    print(f"\ntarget <= {TARGET_US:g} us/state: trajectory_dynamics end to end {verdict['trajectory_dynamics_us']:.3f} us "
+          f"on the demo ({n} states), {verdict['trajectory_dynamics_big_us']:.3f} us at {big} states "
+          f"({'met' if verdict['target_met_trajectory'] else 'NOT met'}); jit-vmap routes: reduced solve at {big} states "
+          f"{verdict['reduced_at_scale_us']:.3f} us ({'met' if verdict['target_met_reduced'] else 'NOT met'}), "
+          f"chain_state + reduced {verdict['end_to_end_at_scale_us']:.3f} us "
+          f"({'met' if verdict['target_met_end_to_end'] else 'NOT met'})")
 
     ok = True
     if not args.no_pinocchio:

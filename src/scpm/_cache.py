@@ -21,6 +21,7 @@ import jax
 _folder: Path | None = None
 _loaded: dict[str, object] = {}
 _keys: dict[tuple, str] = {}
+_calls: dict[str, object] = {}  # jitted exported programs, for cached_jit's compiler_options
 
 
 def enable(folder: str | os.PathLike) -> None:
@@ -41,19 +42,23 @@ def _source_digest() -> str:
     return digest.hexdigest()
 
 
-def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = ()):
+def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_options: dict | None = None):
     """``jax.jit`` whose traces persist across processes once :func:`enable` is called.
 
     Positional and keyword arguments are pytrees of arrays, except the keywords named in
     ``static_argnames``, which are static. Anything the export cannot handle falls back to
-    the plain jitted function.
+    the plain jitted function. ``compiler_options`` (XLA options, as for ``jax.jit``)
+    apply to both the plain and the exported program.
     """
     if fn is None:
-        return functools.partial(cached_jit, static_argnames=static_argnames)
-    jitted = jax.jit(fn, static_argnames=static_argnames)
+        return functools.partial(cached_jit, static_argnames=static_argnames, compiler_options=compiler_options)
+    traced = jax.jit(fn, static_argnames=static_argnames)  # what is exported, and nests in other jits
+    jitted = traced if compiler_options is None else jax.jit(fn, static_argnames=static_argnames, compiler_options=compiler_options)
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
+        if compiler_options is not None and any(isinstance(v, jax.core.Tracer) for v in jax.tree_util.tree_leaves((args, kwargs))):
+            return traced(*args, **kwargs)  # inside another jit, whose options apply
         if _folder is None:
             return jitted(*args, **kwargs)
         static = {k: v for k, v in kwargs.items() if k in static_argnames}
@@ -66,10 +71,15 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = ()):
         if key is None:
             signature = repr((fn.__module__, fn.__qualname__, memo))
             key = _keys[memo] = hashlib.sha256((_source_digest() + signature).encode()).hexdigest()[:32]
-        exported = _loaded.get(key) or _load_or_export(key, jitted, treedef, leaves, static)
+        exported = _loaded.get(key) or _load_or_export(key, traced, treedef, leaves, static)
         if exported is None:
             return jitted(*args, **kwargs)
-        return exported.call(*leaves)
+        if compiler_options is None:
+            return exported.call(*leaves)
+        run = _calls.get(key)
+        if run is None:
+            run = _calls[key] = jax.jit(exported.call, compiler_options=compiler_options)
+        return run(*leaves)
 
     call.lower = jitted.lower
     call.__wrapped__ = fn

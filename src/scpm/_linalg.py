@@ -72,6 +72,22 @@ def det_small(matrix: Array) -> Array:
     return out
 
 
+def _half_angle_cos_sin(y: Array, x: Array) -> tuple[Array, Array]:
+    """(cos, sin) of 0.5 * atan2(y, x) from half-angle formulas: one sqrt, no trigonometry.
+
+    Each branch takes the half-angle root that is >= sqrt(1/2), so neither divides by
+    a small number; the floors at 1/2 only touch the branch that is not selected.
+    """
+    r = jnp.hypot(x, y)
+    zero = r == 0
+    safe = jnp.where(zero, 1.0, r)
+    cos2, sin2 = jnp.where(zero, 1.0, x / safe), y / safe
+    c1 = jnp.sqrt(jnp.maximum(0.5 * (1.0 + cos2), 0.5))  # |angle| <= pi / 4
+    s2 = jnp.copysign(jnp.sqrt(jnp.maximum(0.5 * (1.0 - cos2), 0.5)), y)  # |angle| > pi / 4
+    first = cos2 >= 0
+    return jnp.where(first, c1, 0.5 * sin2 / s2), jnp.where(first, 0.5 * sin2 / c1, s2)
+
+
 def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Array]:
     """Eigenvalues (unsorted) and eigenvectors (columns) of a small symmetric matrix.
 
@@ -85,8 +101,7 @@ def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Ar
     for _ in range(sweeps):
         for p in range(size):
             for q in range(p + 1, size):
-                angle = 0.5 * jnp.arctan2(2.0 * a[p, q], a[q, q] - a[p, p])
-                c, s = jnp.cos(angle), jnp.sin(angle)
+                c, s = _half_angle_cos_sin(2.0 * a[p, q], a[q, q] - a[p, p])
                 rotation = jnp.eye(size, dtype=matrix.dtype)
                 rotation = rotation.at[p, p].set(c).at[q, q].set(c).at[p, q].set(s).at[q, p].set(-s)
                 a = rotation.T @ a @ rotation

@@ -19,13 +19,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"scpm.commands.{name}")
-        except ModuleNotFoundError as exc:  # TODO(dev): drop once every listed command exists
-            if exc.name != f"scpm.commands.{name}":
-                raise
-            continue
-        module.add_parser(commands)
+        importlib.import_module(f"scpm.commands.{name}").add_parser(commands)
     return parser
 
 

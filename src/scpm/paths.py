@@ -117,5 +117,7 @@ class CustomPath(Path):
         return jnp.asarray(self.fn(s, self.params))
 
 
-PATHS: dict[str, type] = {"line": LinePath}
+from scpm.paths_se3 import PoseLinePath  # noqa: E402  (it builds on Path above)
+
+PATHS: dict[str, type] = {"line": LinePath, PoseLinePath.kind: PoseLinePath}
 """Path classes by their scenario-file ``kind``; each has ``create(**parameters)``."""

@@ -29,9 +29,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from scpm._cache import cached_jit
-from scpm.dynamics.kinematics import chain_state, joint_coordinates, numerical_chain_state
+from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.parameters import DynamicParameters
-from scpm.dynamics.reduced import mechanical_energy, reduced_dynamics
+from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.events import DenseOutput
@@ -53,16 +53,27 @@ def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law
     Returns the dict of :func:`scpm.dynamics.reduced.reduced_dynamics` plus
     ``dtheta_p`` and ``ddtheta_p`` (n_p,) [rad/s, rad/s^2].
     """
-    state = chain_state(mech, path, law, q)
-    out = reduced_dynamics(mech, params, **{k: state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")})
+    # The closure blocks of (12) serve (17)-(20) too: one Jacobian per sub-chain and state.
+    state, blocks = _state_and_blocks(mech, path, law, q)
+    out = _reduced_from_blocks(mech, params, blocks, *(state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")))
     out["dtheta_p"] = state["dphi"][:, 1:].ravel()
     out["ddtheta_p"] = state["ddphi"][:, 1:].ravel()
     return out
 
 
-@cached_jit
+_NO_FUSION = {"xla_disable_hlo_passes": "fusion"}
+"""XLA options of the per-state torque loop: without XLA's fusion pass. In a loop compiled
+natively, one state per iteration, fusion saves no memory traffic but copies shared
+producers (each sin and cos of the nested derivatives) into every consumer: 80 instead
+of 14 trigonometric ops per state, about 1.3x the time."""
+
+
+@partial(cached_jit, compiler_options=_NO_FUSION)
 def _exact(mech, params, path, law, q):
-    return jax.vmap(inverse_dynamics, in_axes=(None, None, None, None, 0))(mech, params, path, law, q)
+    # One state per iteration of a natively compiled loop: its intermediates stay in
+    # registers and cache, where vmap would stream (chunk,)-sized arrays through memory
+    # between thousands of small kernels (about 1.3-1.5x slower per state).
+    return jax.lax.map(lambda u: inverse_dynamics(mech, params, path, law, u), q)
 
 
 @jax.jit
@@ -145,7 +156,7 @@ def trajectory_dynamics(
         if t is None or len(t) < 3:
             raise ValueError("dynamics.derivatives: 'numerical' needs at least 3 samples with their times")
         x, phi = (np.asarray(v) for v in _positions(mech, path, jnp.asarray(q)))
-        state = numerical_chain_state(np.asarray(t), x, phi)
+        state = numerical_chain_state(np.asarray(t), x, phi, chart_velocity=jax.vmap(mech.chart_velocity))
         out = _from_states(mech, params, *(jnp.asarray(state[k]) for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")))
     else:
         raise ValueError(f"dynamics.derivatives: unknown method {derivatives!r} (known: exact, numerical)")

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy
+from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy_in_chart
 from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
 
@@ -29,7 +29,12 @@ def constrained_dynamics(
     """Torques and multipliers from the full constrained system at one state.
 
     Same arguments as :func:`scpm.dynamics.reduced.reduced_dynamics`. Returns ``tau``
-    (n,) and ``multipliers`` (n * n,), solved by least squares.
+    (n,) and ``multipliers`` (n * size of x,), solved by least squares.
+
+    The output's coordinates in z are those of the mechanism's chart at x
+    (``Mechanism.retract``; x itself for planar outputs), and each closure compares
+    the pose representations, retract(x, xi) - FK_i(phi_i): for a spatial pose these
+    are 12 rows of rank 6 per sub-chain, which least squares takes as they are.
     """
     n, k = mech.n, mech.k
     own = dataclasses.replace(params, distribute_output=False)
@@ -39,14 +44,14 @@ def constrained_dynamics(
 
     def energy(z, dz):
         (phis, xz), (dphis, dxz) = split(z), split(dz)
-        parts = [chain_energy(mech, own, i, phis[i], dphis[i]) for i in range(n)] + [output_energy(mech, own, xz, dxz)]
+        parts = [chain_energy(mech, own, i, phis[i], dphis[i]) for i in range(n)] + [output_energy_in_chart(mech, own, x, xz, dxz)]
         return sum(p[0] for p in parts), sum(p[1] for p in parts)
 
     def constraints(z):
         phis, xz = split(z)
-        return jnp.concatenate([xz - mech.sub_chain_output(i, phis[i]) for i in range(n)])
+        return jnp.concatenate([mech.retract(x, xz) - mech.sub_chain_output(i, phis[i]) for i in range(n)])
 
-    z = jnp.concatenate([phi.ravel(), x])
+    z = jnp.concatenate([phi.ravel(), jnp.zeros(n, dtype=x.dtype)])
     dz = jnp.concatenate([dphi.ravel(), dx])
     ddz = jnp.concatenate([ddphi.ravel(), ddx])
     forces = generalized_forces(energy, z, dz, ddz)

@@ -12,8 +12,6 @@ automatic differentiation, so they are exact for the integrated motion.
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -36,9 +34,23 @@ def closure_partition(mech: Mechanism, i: int, x: Array, phi_i: Array) -> dict[s
     """The blocks of (13)-(14) for sub-chain i.
 
     Returns ``j_xa`` (n,), ``J_xp`` (k-1, n), ``j_aa`` (), ``j_ap`` (k-1,), ``J_pp`` (k-1, k-1).
+    D_x is taken in the mechanism's chart at x (``Mechanism.retract``), like D_x f.
     """
-    d_x = jax.jacfwd(mech.sub_chain_closure, argnums=1)(i, x, phi_i)
-    d_phi = jax.jacfwd(mech.sub_chain_closure, argnums=2)(i, x, phi_i)
+    return _partition(mech, jax.jacfwd(_chart_closure(mech, i, x))(_chart_point(mech, x, phi_i)))
+
+
+def _chart_closure(mech: Mechanism, i: int, x: Array):
+    """z = [xi, phi_i] -> phi_i(retract(x, xi), phi_i): sub-chain i's closure in the chart at x."""
+    return lambda z: mech.sub_chain_closure(i, mech.retract(x, z[: mech.n]), z[mech.n :])
+
+
+def _chart_point(mech: Mechanism, x: Array, phi_i: Array) -> Array:
+    return jnp.concatenate([jnp.zeros(mech.n, dtype=x.dtype), phi_i])
+
+
+def _partition(mech: Mechanism, jac: Array) -> dict[str, Array]:
+    """The blocks (13)-(14) of D_[xi, phi] phi_i, shape (k, n + k), taken in one forward pass."""
+    d_x, d_phi = jac[:, : mech.n], jac[:, mech.n :]
     return {"j_xa": d_x[0], "J_xp": d_x[1:], "j_aa": d_phi[0, 0], "j_ap": d_phi[1:, 0], "J_pp": d_phi[1:, 1:]}
 
 
@@ -51,26 +63,57 @@ def passive_rates(mech: Mechanism, x: Array, dx: Array, phi: Array, dtheta_a: Ar
     return jnp.stack(rows)
 
 
-def _positions_and_rates(mech: Mechanism, path: Path, law: TimeLaw, q: Array):
-    dq = velocity(mech, path, law, q)
-    x = path.point(q[0])
-    dx = path.tangent(q[0]) * dq[0]
-    phi = joint_coordinates(mech, x, q[1:])
-    dphi = jnp.concatenate([dq[1:, None], passive_rates(mech, x, dx, phi, dq[1:])], axis=1)
-    return (x, phi), (dx, dphi)
-
-
 def chain_state(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Array]:
     """Output and joint positions, velocities and accelerations at one state q.
 
-    Returns ``x``, ``dx``, ``ddx`` (n,) and ``phi``, ``dphi``, ``ddphi`` (n, k).
+    Returns ``x`` (the pose representation of ``path.point``), ``dx``, ``ddx`` (n,),
+    chart velocity and acceleration (``Mechanism.chart_velocity``; x' and x'' for
+    planar outputs, the twist and its rate for a spatial pose), and ``phi``, ``dphi``,
+    ``ddphi`` (n, k).
     """
-    positions_and_rates = partial(_positions_and_rates, mech, path, law)
-    ((x, phi), (dx, dphi)), (_, (ddx, ddphi)) = jax.jvp(positions_and_rates, (q,), (velocity(mech, path, law, q),))
-    return {"x": x, "dx": dx, "ddx": ddx, "phi": phi, "dphi": dphi, "ddphi": ddphi}
+    return _state_and_blocks(mech, path, law, q)[0]
 
 
-def numerical_chain_state(t: np.ndarray, x: np.ndarray, phi: np.ndarray) -> dict[str, np.ndarray]:
+def _state_and_blocks(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> tuple[dict[str, Array], list[dict[str, Array]]]:
+    """``chain_state`` and each sub-chain's ``closure_partition``, sharing one Jacobian per sub-chain.
+
+    The SC flow and the output's motion are differentiated along the flow (one jvp);
+    the passive joints' rates solve (12) and their accelerations its time derivative,
+
+        J_pp theta_p'' = -(J_xp x'' + j_ap theta_a'' + D^2 phi_i[v, v]),   v = (x', phi_i'),
+
+    where the closure's second derivative along v comes from one second-order forward
+    pass (the chart's retraction is of second order, see ``Mechanism.retract``): the
+    same quantity as differentiating the solution of (12) along the flow, without
+    differentiating the passive joints' geometry or the Jacobians themselves.
+    """
+
+    def motion(u):
+        du = velocity(mech, path, law, u)
+        x = path.point(u[0])
+        return x, mech.chart_velocity(x, path.tangent(u[0]) * du[0]), du  # the twist for a spatial pose
+
+    (x, dx, dq), (_, ddx, ddq) = jax.jvp(motion, (q,), (velocity(mech, path, law, q),))
+    phi = joint_coordinates(mech, x, q[1:])
+    dphi, ddphi, blocks = [], [], []
+    for i in range(mech.n):
+        closure = _chart_closure(mech, i, x)
+        z = _chart_point(mech, x, phi[i])
+        part = _partition(mech, jax.jacfwd(closure)(z))
+        rate = solve_small(part["J_pp"], -(part["J_xp"] @ dx + part["j_ap"] * dq[1 + i]))  # (12)
+        dphi_i = jnp.concatenate([dq[1 + i : 2 + i], rate])
+        dz = jnp.concatenate([dx, dphi_i])
+        ddz = jnp.concatenate([ddx, ddq[1 + i : 2 + i], jnp.zeros_like(rate)])  # theta_p'' = 0 here
+        # d^2/dt^2 of the closure with theta_p'' = 0: J_xp x'' + j_ap theta_a'' + D^2 phi_i[v, v].
+        _, curvature = jax.jvp(lambda u, du, f=closure: jax.jvp(f, (u,), (du,))[1], (z, dz), (dz, ddz))
+        dphi.append(dphi_i)
+        ddphi.append(jnp.concatenate([ddq[1 + i : 2 + i], solve_small(part["J_pp"], -curvature[1:])]))
+        blocks.append(part)
+    state = {"x": x, "dx": dx, "ddx": ddx, "phi": phi, "dphi": jnp.stack(dphi), "ddphi": jnp.stack(ddphi)}
+    return state, blocks
+
+
+def numerical_chain_state(t: np.ndarray, x: np.ndarray, phi: np.ndarray, *, chart_velocity=None) -> dict[str, np.ndarray]:
     """The paper's procedure: velocities and accelerations by numerical differentiation.
 
     Second-order central differences of sampled positions (one-sided at the ends), as in
@@ -82,9 +125,15 @@ def numerical_chain_state(t: np.ndarray, x: np.ndarray, phi: np.ndarray) -> dict
     x : ndarray, shape (N, n)
     phi : ndarray, shape (N, n, k)
         Joint angles; unwrapped in time before differencing.
+    chart_velocity : callable, optional
+        ``(x, dx) -> chart velocity`` for (N, ...) arrays, e.g. a vmapped
+        ``Mechanism.chart_velocity``: maps the differenced pose representation to the
+        chart velocity (the twist of a spatial pose) before the second difference.
     """
     phi = np.unwrap(phi, axis=0)
     dx = np.gradient(x, t, axis=0, edge_order=2)
+    if chart_velocity is not None:
+        dx = np.asarray(chart_velocity(x, dx))
     dphi = np.gradient(phi, t, axis=0, edge_order=2)
     return {
         "x": x,

@@ -32,7 +32,7 @@ from jax import Array
 
 from scpm._linalg import det_small, solve_small, symmetric_eigen
 from scpm.dynamics.kinematics import closure_partition
-from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy
+from scpm.dynamics.lagrangian import chain_energy, chain_generalized_forces, generalized_forces, output_energy, output_energy_in_chart
 from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
 
@@ -58,7 +58,9 @@ def reduced_dynamics(
     Parameters
     ----------
     x, dx, ddx : Array, shape (n,)
-        Output pose and its time derivatives.
+        Output pose (the representation of ``path.point``; a flat position and
+        rotation for a spatial pose) and its chart velocity and acceleration (the
+        twist and its rate for a spatial pose, see ``Mechanism.chart_velocity``).
     phi, dphi, ddphi : Array, shape (n, k)
         Joint coordinates [theta_ai, theta_pi] per sub-chain and their derivatives.
 
@@ -71,13 +73,18 @@ def reduced_dynamics(
         ``kernel`` (n,) = unit t with D_x f t ~ 0, ``d_theta_f`` (n,) the diagonal of D_theta f,
         ``consistency`` () = t^T (d_x - h), ``ill_conditioned`` () bool.
     """
+    blocks = [closure_partition(mech, i, x, phi[i]) for i in range(mech.n)]
+    return _reduced_from_blocks(mech, params, blocks, x, dx, ddx, phi, dphi, ddphi)
+
+
+def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) -> dict[str, Array]:
+    """``reduced_dynamics`` with each sub-chain's ``closure_partition`` given (list of n dicts)."""
     n = mech.n
     d_a, d_p, w_p, j_aa, rows = [], [], [], [], []
     h = jnp.zeros(n, dtype=x.dtype)
     for i in range(n):
-        energy = lambda u, du, i=i: chain_energy(mech, params, i, u, du)  # noqa: E731
-        d_i = generalized_forces(energy, phi[i], dphi[i], ddphi[i])
-        blocks = closure_partition(mech, i, x, phi[i])
+        d_i = chain_generalized_forces(mech, params, i, phi[i], dphi[i], ddphi[i])  # (15), Newton-Euler by autodiff
+        blocks = partition[i]
         w_pi = solve_small(blocks["J_pp"].T, d_i[1:])  # (17)
         d_a.append(d_i[0] - blocks["j_ap"] @ w_pi)  # (19)
         d_p.append(d_i[1:])
@@ -86,7 +93,9 @@ def reduced_dynamics(
         rows.append(blocks["j_xa"])
         h = h + blocks["J_xp"].T @ w_pi
     d_a, j_aa, d_x_f = jnp.stack(d_a), jnp.stack(j_aa), jnp.stack(rows)
-    d_x = generalized_forces(lambda u, du: output_energy(mech, params, u, du), x, dx, ddx)
+    # The output's generalized forces in the chart at x, where D_x f is taken (Mechanism.retract).
+    chart = jnp.zeros(n, dtype=x.dtype)
+    d_x = generalized_forces(lambda u, du: output_energy_in_chart(mech, params, x, u, du), chart, dx, ddx)
     rhs = d_x - h
 
     # Kernel and conditioning of D_x f from the eigenvectors V of D_x f^T D_x f; the

@@ -1,10 +1,12 @@
 """Mechanism families: the shared protocol and one module per family."""
 
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.delta import Delta
 from scpm.mechanisms.five_bar import FiveBar
+from scpm.mechanisms.hexa import Hexa
 from scpm.mechanisms.three_rrr import ThreeRRR
 
-MECHANISMS: dict[str, type[Mechanism]] = {cls.kind: cls for cls in (FiveBar, ThreeRRR)}
+MECHANISMS: dict[str, type[Mechanism]] = {cls.kind: cls for cls in (FiveBar, ThreeRRR, Delta, Hexa)}
 """Mechanism classes by their scenario-file ``kind``."""
 
-__all__ = ["MECHANISMS", "FiveBar", "Mechanism", "ThreeRRR"]
+__all__ = ["MECHANISMS", "Delta", "FiveBar", "Hexa", "Mechanism", "ThreeRRR"]

@@ -137,6 +137,24 @@ class Mechanism(abc.ABC):
     def validate(self) -> None:
         """Raise ``ValueError("field: reason")`` for non-physical parameters."""
 
+    # -- the chart of the output coordinates -----------------------------------------
+    # Every D_x in scpm (D_x f, the blocks (13), the output body's generalized forces)
+    # is taken in the chart xi -> retract(x, xi) at xi = 0, and output velocities are
+    # chart velocities. Planar outputs are Euclidean, so both defaults are the identity
+    # maps; a spatial pose (position and rotation matrix) overrides them with a twist
+    # chart, so that no Euler angle enters D_x f (see scpm.se3).
+    def retract(self, x: Array, xi: Array) -> Array:
+        """The pose x moved by chart coordinates xi, shape (n,); retract(x, 0) = x.
+
+        It must be a second-order retraction: along a motion x(t), the chart
+        acceleration at xi = 0 is the time derivative of ``chart_velocity``.
+        """
+        return x + xi
+
+    def chart_velocity(self, x: Array, dx: Array) -> Array:
+        """Velocity in the chart at x, shape (n,), from dx = d/dt of the pose representation."""
+        return dx
+
 
 @jax.custom_jvp
 def cos_sin(angle: Array) -> tuple[Array, Array]:
@@ -153,6 +171,29 @@ def cos_sin(angle: Array) -> tuple[Array, Array]:
 def _cos_sin_jvp(primals, tangents):
     (angle,), (d_angle,) = primals, tangents
     c, s = cos_sin(angle)
+    return (c, s), (-s * d_angle, c * d_angle)
+
+
+@jax.custom_jvp
+def cos_sin_once(angle: Array) -> tuple[Array, Array]:
+    """:func:`cos_sin`, evaluated once per element inside a compiled loop body.
+
+    XLA counts sin and cos of reals as cheap and copies them into every fused kernel
+    that reads them, even per element of a kernel's output: with plain cos_sin the
+    five-bar's SC RK4 step made 14 sincos calls where its 5 closure evaluations need
+    10 (each ~18 ns, most of the step's time). A division is expensive to XLA and
+    never copied, so dividing by a runtime 1 (exact) makes XLA compute the pair once
+    and keep it in a buffer, for one division per element. For closures evaluated
+    inside per-step loops.
+    """
+    one = angle * 0.0 + 1.0  # 1 at run time (NaN for a non-finite angle, as cos is)
+    return jnp.cos(angle) / one, jnp.sin(angle) / one
+
+
+@cos_sin_once.defjvp
+def _cos_sin_once_jvp(primals, tangents):
+    (angle,), (d_angle,) = primals, tangents
+    c, s = cos_sin_once(angle)
     return (c, s), (-s * d_angle, c * d_angle)
 
 

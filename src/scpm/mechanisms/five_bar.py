@@ -20,7 +20,7 @@ from jax import Array
 
 from scpm._pytree import pytree_dataclass
 from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
-from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin
+from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, cos_sin_once
 
 
 def _cross(u: Array, v: Array) -> Array:
@@ -83,8 +83,14 @@ class FiveBar(Mechanism):
 
     # -- Mechanism protocol -----------------------------------------------------
     def constraint(self, x: Array, theta_a: Array) -> Array:
-        rod = x[None, :] - self.elbows(theta_a)
-        return jnp.sum(rod**2, axis=-1) - self.m**2
+        # Per coordinate, not jnp.sum over an axis: a reduction splits XLA's fused
+        # kernels, and the RK4 step of the SC flow then runs ~30 % slower. cos_sin_once
+        # keeps XLA from evaluating each (cos, sin) pair once per consumer.
+        c, s = cos_sin_once(theta_a)
+        base = self.base_points()
+        rod_x = x[0] - (base[:, 0] + self.l * c)
+        rod_y = x[1] - (base[:, 1] + self.l * s)
+        return rod_x**2 + rod_y**2 - self.m**2
 
     def _leg_geometry(self, x: Array) -> tuple[Array, Array, Array]:
         d = x[None, :] - self.base_points()
@@ -111,9 +117,10 @@ class FiveBar(Mechanism):
 
     def passive_joints(self, x: Array, theta_a: Array) -> Array:
         rod = x[None, :] - self.elbows(theta_a)
-        rod_angle = jnp.arctan2(rod[:, 1], rod[:, 0])
-        relative = rod_angle - theta_a
-        return jnp.arctan2(jnp.sin(relative), jnp.cos(relative))
+        # The rod's angle from the arm, in (-pi, pi], from the rod in the arm's frame:
+        # one atan2, where the rod's absolute angle minus theta_a would need a wrap.
+        c, s = cos_sin(theta_a)
+        return jnp.arctan2(c * rod[:, 1] - s * rod[:, 0], c * rod[:, 0] + s * rod[:, 1])
 
     def direct_kinematics(self, theta_a: Array, assembly_mode: int) -> Array:
         """Output point from the active joints, closed form.

@@ -47,8 +47,14 @@ def dense_augmented_jacobian(mech: Mechanism, path: Path, q: Array) -> Array:
 
 
 def output_jacobian(mech: Mechanism, q_x: Array, theta_a: Array) -> Array:
-    """D_x f at (x, theta_a), shape (n, n): singular at DK singularities."""
-    return jax.jacfwd(mech.constraint, argnums=0)(q_x, theta_a)
+    """D_x f at (x, theta_a), shape (n, n): singular at DK singularities.
+
+    Taken in the mechanism's chart at x (``Mechanism.retract``): plain coordinates for
+    planar outputs, twist coordinates for a spatial pose, so that no parameterization
+    singularity of the orientation enters det D_x f.
+    """
+    chart = jnp.zeros(mech.n, dtype=q_x.dtype)
+    return jax.jacfwd(lambda xi: mech.constraint(mech.retract(q_x, xi), theta_a))(chart)
 
 
 def null_vector_from_jacobian(d_q_h: Array) -> Array:

@@ -1,0 +1,237 @@
+"""HEXA: kinematics in the twist chart, Jacobians, long SC runs, a DK singularity, dynamics.
+
+Reference geometry is written independently with numpy from the module docstring:
+B_i = A_i + l_i (cos theta_i w_i - sin theta_i (w_i x u_i)), P_i = p + R c_i,
+|P_i - B_i| = m_i.
+
+Note on sample counts: on XLA:CPU (jax 0.4/0.5 here), ``sample_trajectory`` for this
+6-DOF model deadlocked in the Eigen thread pool for 2001 samples (all threads in
+futex waits) while 400 samples ran; it completes with
+XLA_FLAGS="--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1". The
+runs here stay below 400 samples.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import numpy.testing as npt
+import pytest
+from generic import (
+    check_augmented_jacobian_and_null_vector,
+    check_constrained_formulation,
+    check_energy_balance,
+    check_output_jacobian,
+    long_run_residual,
+    spread,
+)
+
+import scpm
+from scpm.dynamics.analysis import with_dynamics
+from scpm.dynamics.kinematics import joint_coordinates
+from scpm.io.scenario import bundled_scenario, load_scenario, start_state
+from scpm.mechanisms import MECHANISMS, Hexa
+from scpm.paths_se3 import PoseLinePath
+from scpm.se3 import exp_so3, pose_difference, pose_vector
+
+ROTATION = PoseLinePath.create([0.0, 0.0, -0.45], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
+TILTED = PoseLinePath.create([0.02, -0.01, -0.47], [0.05, -0.03, 0.1], [0.1, 0.05, 0.2], [0.3, -0.2, 0.6])
+SPEED = scpm.SpeedLaw.create(speed=1.0, max_joint_speed=3.0)
+
+
+@pytest.fixture(scope="module")
+def default():
+    return Hexa.create()
+
+
+@pytest.fixture(scope="module")
+def asym(default):
+    rng = np.random.default_rng(7)
+    base = np.asarray(default.base) + rng.normal(scale=0.01, size=(6, 3)) * [1, 1, 0]
+    plate = np.asarray(default.plate) + rng.normal(scale=0.005, size=(6, 3))
+    return Hexa.from_legs(base, default.axis, default.outward, plate, 0.2 + rng.uniform(-0.01, 0.01, 6), 0.45 + rng.uniform(-0.02, 0.02, 6))
+
+
+def np_elbows(mech, theta):
+    w, u = np.asarray(mech.outward), np.asarray(mech.axis)
+    return np.asarray(mech.base) + np.asarray(mech.l)[:, None] * (np.cos(theta)[:, None] * w - np.sin(theta)[:, None] * np.cross(w, u))
+
+
+def np_platform(mech, x):
+    x = np.asarray(x)
+    return x[None, :3] + np.asarray(mech.plate) @ x[3:].reshape(3, 3).T
+
+
+def random_poses(rng, count):
+    out = []
+    for _ in range(count):
+        w = rng.normal(size=3)
+        w = w / np.linalg.norm(w) * rng.uniform(0.0, 0.25)
+        p = np.array([*rng.uniform(-0.04, 0.04, 2), rng.uniform(-0.5, -0.42)])
+        out.append(np.asarray(pose_vector(jnp.asarray(p), exp_so3(jnp.asarray(w)))))
+    return np.array(out)
+
+
+_IK = jax.jit(jax.vmap(lambda mech, x, wm: mech.inverse_kinematics(x, wm), in_axes=(None, 0, 0)))
+_CONSTRAINT = jax.jit(jax.vmap(lambda mech, x, th: mech.constraint(x, th), in_axes=(None, 0, 0)))
+_WORKING_MODE = jax.jit(jax.vmap(lambda mech, x, th: mech.working_mode(x, th), in_axes=(None, 0, 0)))
+_DK = jax.jit(jax.vmap(lambda mech, th, x: mech.direct_kinematics(th, x), in_axes=(None, 0, 0)))
+
+
+def _chains_one(mech, x, theta):
+    phi = joint_coordinates(mech, x, theta)
+    res = jnp.stack([mech.sub_chain_closure(i, x, phi[i]) for i in range(6)])
+    out = jnp.stack([mech.sub_chain_output(i, phi[i]) for i in range(6)])
+    d_phi = jnp.stack([jax.jacfwd(mech.sub_chain_closure, argnums=2)(i, x, phi[i]) for i in range(6)])
+    return phi, res, out, d_phi
+
+
+_CHAINS = jax.jit(jax.vmap(_chains_one, in_axes=(None, 0, 0)))
+
+
+def test_registered_and_reference_pose(default):
+    assert MECHANISMS["hexa"] is Hexa
+    x = np.asarray(pose_vector(jnp.array([0.0, 0.0, -0.45]), jnp.eye(3)))
+    theta = np.asarray(default.inverse_kinematics(jnp.asarray(x), jnp.ones(6)))
+    # Symmetric reference: equal arm angles, spherical joints at zero (sphere_offset).
+    npt.assert_allclose(theta, theta[0], atol=1e-14)
+    passive = np.asarray(default.passive_joints(jnp.asarray(x), jnp.asarray(theta))).reshape(6, 5)
+    npt.assert_allclose(passive[:, 2:], 0.0, atol=1e-14)
+
+
+@pytest.mark.parametrize("wm", [np.ones(6), -np.ones(6), np.array([1, -1, 1, 1, -1, -1.0])], ids=["out", "in", "mixed"])
+def test_inverse_kinematics_and_working_modes(default, asym, rng, wm):
+    for mech in (default, asym):
+        xs = random_poses(rng, 40)
+        thetas = np.asarray(_IK(mech, jnp.asarray(xs), jnp.asarray(np.broadcast_to(wm, (40, 6)))))
+        assert np.max(np.abs(np.asarray(_CONSTRAINT(mech, jnp.asarray(xs), jnp.asarray(thetas))))) < 1e-12
+        npt.assert_array_equal(np.asarray(_WORKING_MODE(mech, jnp.asarray(xs), jnp.asarray(thetas))), np.broadcast_to(wm, (40, 6)))
+        for x, theta in zip(xs, thetas):
+            npt.assert_allclose(np.linalg.norm(np_platform(mech, x) - np_elbows(mech, theta), axis=1), np.asarray(mech.m), atol=1e-12)
+
+
+def test_passive_joints_sub_chains_and_direct_kinematics(default, asym, rng):
+    for mech in (default, asym):
+        xs = random_poses(rng, 20)
+        thetas = np.asarray(_IK(mech, jnp.asarray(xs), jnp.ones((20, 6))))
+        phi, residual, outputs, d_phi = (np.asarray(v) for v in _CHAINS(mech, jnp.asarray(xs), jnp.asarray(thetas)))
+        assert phi.shape == (20, 6, 6)
+        assert np.max(np.abs(residual)) < 1e-13
+        npt.assert_allclose(outputs, np.broadcast_to(xs[:, None, :], outputs.shape), atol=1e-13)
+        # (14): f_i free of passive joints; J_pp block triangular and regular.
+        npt.assert_array_equal(d_phi[:, :, 0, 1:], 0.0)
+        npt.assert_array_equal(d_phi[:, :, 1:3, 3:], 0.0)
+        assert np.max(np.linalg.cond(d_phi[:, :, 1:, 1:])) < 1e3
+        # Direct kinematics from a guess a few cm and degrees away.
+        guesses = np.array([np.asarray(mech.retract(jnp.asarray(x), jnp.asarray(rng.normal(scale=0.03, size=6)))) for x in xs])
+        found, res = (np.asarray(v) for v in _DK(mech, jnp.asarray(thetas), jnp.asarray(guesses)))
+        assert np.max(res) < 1e-13
+        assert max(np.abs(pose_difference(f, x)).max() for f, x in zip(found, xs)) < 1e-11
+
+
+def test_link_polylines_are_three_dimensional(default):
+    x = pose_vector(jnp.array([0.01, 0.0, -0.46]), exp_so3(jnp.array([0.0, 0.1, 0.2])))
+    theta = default.inverse_kinematics(x, jnp.ones(6))
+    lines = default.link_polylines(x, theta)
+    assert len(lines) == 8 and all(line.ndim == 2 and line.shape[1] == 3 for line in lines)
+    for i, leg in enumerate(lines[2:]):
+        npt.assert_allclose(np.linalg.norm(leg[2] - leg[1]), float(default.m[i]), rtol=1e-12)
+
+
+def test_bad_parameters_name_the_field(default):
+    with pytest.raises(ValueError, match="^l:"):
+        Hexa.create(l=(0.2,) * 5)
+    with pytest.raises(ValueError, match="^motor_spacing:"):
+        Hexa.create(motor_spacing=-0.1)
+    with pytest.raises(ValueError, match="^dynamics.platform_inertia:"):
+        default.dynamic_parameters(platform_inertia=(1.0, -1.0, 1.0))
+
+
+# -- Jacobians in the twist chart ------------------------------------------------------------
+def test_augmented_jacobian_and_null_vector(default, asym, rng):
+    for mech in (default, asym):
+        for _ in range(4):
+            q = np.concatenate([rng.uniform(-0.5, 0.5, 1), rng.uniform(0.2, 1.0, 6)])
+            check_augmented_jacobian_and_null_vector(mech, TILTED, q)
+
+
+def test_output_jacobian_in_twist_coordinates(default, rng):
+    for x in random_poses(rng, 8):
+        theta = rng.uniform(0.2, 1.0, 6)
+        jac = check_output_jacobian(default, x, theta)
+        # Row i: 2 [rod_i, (R c_i) x rod_i] (force and moment of the rod's line): Plucker coordinates.
+        rod = np_platform(default, x) - np_elbows(default, theta)
+        lever = np.asarray(default.plate) @ x[3:].reshape(3, 3).T
+        npt.assert_allclose(jac, 2.0 * np.column_stack([rod, np.cross(lever, rod)]), rtol=1e-12, atol=1e-13)
+
+
+# -- SC motion through a DK singularity ---------------------------------------------------------
+@pytest.fixture(scope="module")
+def rotation_run(default):
+    q0 = start_state(default, ROTATION, 0.0, working_mode=[1] * 6)
+    return scpm.simulate(default, ROTATION, SPEED, q0, duration=3.5)
+
+
+def test_rotation_about_the_vertical_meets_a_dk_singularity(default, rotation_run):
+    result = rotation_run
+    assert result.success and np.max(result["residual"]) <= 1e-10
+    dk = [e for e in result.events if e.source in ("dk", "dk+ik")]
+    assert len(dk) == 1, [(e.kind.value, e.t) for e in result.events]
+    event = dk[0]
+    assert event.kind.value == "dk_masked" and event.contact == "crossing"
+    npt.assert_allclose(event.s, np.pi / 2, atol=0.01)  # a quarter turn
+    assert abs(event.dk_measure) < 1e-12
+    judged = with_dynamics(result, default, default.dynamic_parameters(), ROTATION, SPEED)
+    verdict = [e for e in judged.events if e.source in ("dk", "dk+ik")][0].dynamics
+    print(f"\n  HEXA rotation about z: {event.kind.value} at t = {event.t:.6f} s, s = {event.s:.6f} rad; "
+          f"growth {verdict['torque_growth']:.3g}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}")
+    assert verdict["torque_verdict"] == "torque_infeasible"
+    assert np.all(np.isfinite(judged["tau"]))
+    # The kernel of D_x f: a twist about the vertical (with a little heave).
+    kernel = np.abs(verdict["kernel"])
+    assert kernel[5] > 0.99 and np.all(kernel[[0, 1, 3, 4]] < 1e-9)
+
+
+def test_bundled_scenario():
+    scenario = load_scenario(bundled_scenario("hexa_rotation"))
+    assert isinstance(scenario.mechanism, Hexa) and isinstance(scenario.path, PoseLinePath)
+    assert scenario.dynamics is not None and scenario.duration * 1.0 / scenario.step < 400
+
+
+def test_residual_over_1e5_steps(asym):
+    q0 = start_state(asym, TILTED, 0.0, working_mode=[1] * 6)
+    residual, samples = long_run_residual(asym, TILTED, SPEED, q0)
+    print(f"\n  HEXA (perturbed), 1e5 corrected RK4 steps: max |f| = {residual:.2e} m^2")
+    assert samples == 100_001 and residual <= 1e-10
+
+
+# -- dynamics ---------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def model(asym):
+    """One model for the two dynamics checks: each compiles HEXA's whole dynamics (minutes
+    on two cores), so the variant is the demanding one: every length different, the
+    platform a rigid body of its own (its equation in twist coordinates, (16) with
+    inertial terms), rigid arms and rods, gravity. The distributed platform of (16) is
+    checked on the five-bar, the 3-RRR and the Delta."""
+    q0 = start_state(asym, TILTED, 0.0, working_mode=[1] * 6)
+    q = np.asarray(scpm.sc.integrator.integrate(asym, TILTED, SPEED, jnp.asarray(q0), jnp.asarray(0.01), n_steps=200)[0])
+    params = asym.dynamic_parameters(
+        platform_mass=1.4, platform_inertia=(0.005, 0.006, 0.009), arm_masses=(0.3, 0.25, 0.35, 0.3, 0.28, 0.32),
+        rod_masses=(0.1, 0.12, 0.08, 0.1, 0.11, 0.09), gravity=(0.2, 0.1, -9.81), distribute_output=False,
+    )
+    return asym, TILTED, params, q
+
+
+def test_energy_balance(model):
+    mech, path, params, q = model
+    error = check_energy_balance(mech, params, path, SPEED, q[spread(np.arange(len(q)), 32)])
+    print(f"\n  HEXA energy balance: {error:.1e}")
+
+
+def test_reduced_solution_equals_constrained_formulation(model):
+    mech, path, params, q = model
+    error = check_constrained_formulation(mech, params, path, SPEED, q[spread(np.arange(len(q)), 32)], regular_cond=1e3)
+    print(f"\n  HEXA reduced vs constrained: {error:.1e}")
