@@ -119,7 +119,11 @@ def test_batched_rows_match_the_single_run_pipeline(reference):
             assert row[f"n_{kind}"] == kinds.count(kind), (row["run"], kind)
         assert row["n_torque_consistent"] == verdicts.count("torque_consistent")
         assert row["n_torque_infeasible"] == verdicts.count("torque_infeasible")
-        assert row["peak_tau"] == pytest.approx(np.abs(result["tau"]).max(), rel=1e-9)
+        # The peak sits next to a DK singularity, where (20) amplifies round-off by
+        # cond(D_x f): two compiled programs agree to about eps * cond there, not better.
+        peak = np.abs(result["tau"]).max(axis=1)
+        tolerance = max(1e-9, 1e-14 * result["cond_dk"][np.argmax(peak)])
+        assert row["peak_tau"] == pytest.approx(peak.max(), rel=tolerance)
         assert row["max_residual"] == pytest.approx(result["residual"].max(), abs=1e-14)
         assert row["max_cond"] == pytest.approx(result["cond_dk"].max(), rel=1e-4)
         assert row["n_samples"] == len(result.t) and row["status"] == result.status.name.lower()
