@@ -34,6 +34,30 @@ def _mark_events(ax, result: SimulationResult) -> None:
         ax.vlines([e.t for e in result.events], 0, 1, transform=ax.get_xaxis_transform(), colors=colors, lw=0.8, alpha=0.6, zorder=0)
 
 
+def save_figure(fig, file: str | FilePath, *, dpi: int = 100) -> FilePath:
+    """Write a figure atomically (a temporary name in the same folder, then a rename), close it."""
+    file = FilePath(file)
+    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
+    fig.savefig(tmp, dpi=dpi)
+    plt.close(fig)
+    tmp.replace(file)
+    return file
+
+
+def draw_snapshot(ax, mechanism: Mechanism, event, trace: np.ndarray) -> None:
+    """The mechanism to scale at an event over the output trace (N, >= 2), captioned with its kind."""
+    if trace.shape[1] >= 2:
+        ax.plot(trace[:, 0], trace[:, 1], color="0.8", lw=1)
+    for line in mechanism.link_polylines(event.x, event.theta_a):
+        ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
+    ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
+    ax.set_aspect("equal")
+    verdict = (event.dynamics or {}).get("torque_verdict", "").replace("torque_", "torque ")
+    caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
+    ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
+    ax.tick_params(labelsize=6)
+
+
 _KIND_PRIORITY = ["stationary_point", "dual_self_motion", "ik_dk_simultaneous", "dk_masked", "trivial_self_motion"]
 
 
@@ -119,25 +143,11 @@ def trajectory_figure(
     for j, event in enumerate(snapshots):
         ax = fig.add_subplot(grid[rows - 1, j], sharex=first, sharey=first)
         first = first or ax
-        if trace.shape[1] >= 2:
-            ax.plot(trace[:, 0], trace[:, 1], color="0.8", lw=1)
-        for line in mechanism.link_polylines(event.x, event.theta_a):
-            ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
-        ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
-        ax.set_aspect("equal")
-        verdict = (event.dynamics or {}).get("torque_verdict", "").replace("torque_", "torque ")
-        caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
-        ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
-        ax.tick_params(labelsize=6)
+        draw_snapshot(ax, mechanism, event, trace)
     if not snapshots:
         ax = fig.add_subplot(grid[rows - 1, 0])
         ax.text(0.5, 0.5, "no singularity events", ha="center", va="center")
         ax.set_axis_off()
 
     fig.suptitle(title or "SC trajectory", fontsize=11)
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    return save_figure(fig, file)

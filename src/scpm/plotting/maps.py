@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
 
-from scpm.plotting.figures import KIND_COLORS
+from scpm.plotting.figures import KIND_COLORS, save_figure
 from scpm.studies.maps import touching_points
 
 COND_RANGE = (0.0, 6.0)
@@ -120,9 +120,4 @@ def map_figure(
     bar.tick_params(labelsize=7)
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 3), fontsize=7, frameon=True)
     fig.suptitle(title or "singularity map", fontsize=10)
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    return save_figure(fig, file, dpi=110)

@@ -14,7 +14,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
-from scpm.plotting.figures import KIND_COLORS, _mark_events, _representative_events, plt
+from scpm.plotting.figures import KIND_COLORS, _mark_events, _representative_events, draw_snapshot, plt, save_figure
 from scpm.reproduce.examples import ZOOM_HALF_WIDTH, ZOOM_STEP, ExampleRun
 
 MAX_ZOOMS = 4
@@ -129,23 +129,10 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
     for j, event in enumerate(snapshots):
         ax = fig.add_subplot(grid[5, j], sharex=first, sharey=first)
         first = first or ax
-        ax.plot(trace[:, 0], trace[:, 1], color="0.8", lw=1)
-        for line in mech.link_polylines(event.x, event.theta_a):
-            ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
-        ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
-        ax.set_aspect("equal")
-        verdict = (event.dynamics or {}).get("torque_verdict", "").replace("torque_", "torque ")
-        caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
-        ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
+        draw_snapshot(ax, mech, event, trace)
         ax.set_xlabel("x [m]", fontsize=7)
-        ax.tick_params(labelsize=6)
     if first is not None:
         first.set_ylabel("y [m]", fontsize=7)
 
     fig.suptitle(f"{run.example.name} ({run.example.figure} of the paper): {run.example.title}", fontsize=11)
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    return save_figure(fig, file, dpi=dpi)

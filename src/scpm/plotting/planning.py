@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from scpm.plotting.figures import save_figure  # noqa: E402
+
 USER, PLANNED = "tab:red", "tab:blue"
 
 
@@ -66,9 +68,4 @@ def planning_figure(result, torque_limits, file: str | FilePath, *, title: str =
         ax.legend(loc="upper right", fontsize=8)
         ax.grid(True, lw=0.3, alpha=0.5)
     fig.suptitle(title or "planned time law", fontsize=11)
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    return save_figure(fig, file)

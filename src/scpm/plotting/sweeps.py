@@ -10,7 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from scpm.plotting.figures import KIND_COLORS
+from scpm.plotting.figures import KIND_COLORS, save_figure
 
 
 def _numbers(rows, column) -> np.ndarray:
@@ -59,9 +59,4 @@ def sweep_figure(sweep, rows: list[dict], file: str | FilePath) -> FilePath:
     ax.set_title("closest approach to a DK singularity", fontsize=9)
     fig.suptitle(f"{sweep.name}: {len(rows)} runs", fontsize=11)
     fig.tight_layout()
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=100)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    return save_figure(fig, file)
