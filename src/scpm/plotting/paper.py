@@ -79,7 +79,8 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
     ax_tau.set_ylim(-1.08 * limit, 1.08 * limit)
     for event in run.dk_events:
         peak = run.peak_near(event)
-        if peak > limit:
+        # A consistent crossing has no peak to point at, only the regular torque.
+        if peak > limit and (event.dynamics or {}).get("torque_verdict") != "torque_consistent":
             ax_tau.annotate(
                 f"peak {peak:.1e}",
                 (event.t, limit),
@@ -96,7 +97,7 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
     ax_tau.set_xlabel("time [s]")
     ax_tau.legend(loc="lower right", fontsize=8, ncol=n)
     ax_tau.set_title(
-        f"actuator torques, axis clipped at ±{limit:.3g} N m (peaks written in red); zooms below: lines exact "
+        f"actuator torques, axis clipped at ±{limit:.3g} N m (peaks written in red)\nzooms below: lines exact "
         f"on a {1e3 * ZOOM_STEP:g} ms grid, x the paper's numerical differentiation at the samples",
         fontsize=9,
         loc="left",
