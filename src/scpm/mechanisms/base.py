@@ -206,3 +206,18 @@ def check_positive_lengths(name: str, values: Array, count: int) -> None:
         raise ValueError(f"{name}: lengths must be finite numbers, got {arr.tolist()}")
     if not np.all(arr > 0):
         raise ValueError(f"{name}: lengths must be positive, got {arr.tolist()}")
+
+
+def positive_scalar(name: str, value) -> float:
+    """One finite, strictly positive length from a number or a one-element list."""
+    arr = np.atleast_1d(np.asarray(value, dtype=float))
+    check_positive_lengths(name, arr, 1)
+    return float(arr[0])
+
+
+def slender_inertia(values: np.ndarray) -> np.ndarray:
+    """diag(0, I, I) per value, shape (..., 3, 3): a slender link along its frame's x axis [kg m^2]."""
+    out = np.zeros(np.shape(values) + (3, 3))
+    out[..., 1, 1] = values
+    out[..., 2, 2] = values
+    return out

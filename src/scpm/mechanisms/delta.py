@@ -51,7 +51,7 @@ from jax import Array
 
 from scpm._pytree import pytree_dataclass
 from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
-from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin
+from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, positive_scalar, slender_inertia
 from scpm.se3 import newton_direct_kinematics
 
 LEG_ANGLES = np.radians([0.0, 120.0, 240.0])
@@ -86,18 +86,8 @@ def direction_angles(d_arm: Array) -> tuple[Array, Array]:
     return psi_1, psi_2
 
 
-def _scalar(name: str, value) -> float:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    check_positive_lengths(name, arr, 1)
-    return float(arr[0])
 
 
-def _slender(mass_inertia: np.ndarray) -> np.ndarray:
-    """diag(0, I, I) per value, shape (..., 3, 3): a slender link along its frame's x axis."""
-    out = np.zeros(mass_inertia.shape + (3, 3))
-    out[..., 1, 1] = mass_inertia
-    out[..., 2, 2] = mass_inertia
-    return out
 
 
 @pytree_dataclass
@@ -143,7 +133,7 @@ class Delta(Mechanism):
         l, m : three floats
             Arm and forearm lengths [m].
         """
-        r_b, r_p = _scalar("base_radius", base_radius), _scalar("platform_radius", platform_radius)
+        r_b, r_p = positive_scalar("base_radius", base_radius), positive_scalar("platform_radius", platform_radius)
         return cls.from_legs(LEG_ANGLES, [r_b] * 3, [r_p] * 3, l, m)
 
     @classmethod
@@ -316,7 +306,7 @@ class Delta(Mechanism):
         chains = ChainBodies(
             mass=jnp.asarray(np.stack([arm, rod], axis=1)),
             offset=jnp.asarray(np.stack([along(l), along(m)], axis=1)),
-            inertia=jnp.asarray(np.stack([_slender(arm_i), _slender(rod_i)], axis=1)),
+            inertia=jnp.asarray(np.stack([slender_inertia(arm_i), slender_inertia(rod_i)], axis=1)),
             link=(0, 2),
         )
         output = OutputBody(mass=jnp.asarray(plate), offset=jnp.zeros(3), inertia=jnp.zeros((3, 3)))

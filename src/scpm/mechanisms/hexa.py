@@ -61,7 +61,7 @@ from jax import Array
 
 from scpm._pytree import pytree_dataclass
 from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
-from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin
+from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, positive_scalar, slender_inertia
 from scpm.mechanisms.delta import direction_angles, rot_x, rot_y, rot_z
 from scpm.se3 import newton_direct_kinematics, pose_parts, pose_vector, retract_pose, twist_from_rate, vee
 
@@ -106,17 +106,8 @@ def _check_vectors(name: str, values, unit: bool = False) -> np.ndarray:
     return arr
 
 
-def _scalar(name: str, value) -> float:
-    arr = np.atleast_1d(np.asarray(value, dtype=float))
-    check_positive_lengths(name, arr, 1)
-    return float(arr[0])
 
 
-def _slender(values: np.ndarray) -> np.ndarray:
-    out = np.zeros(values.shape + (3, 3))
-    out[..., 1, 1] = values
-    out[..., 2, 2] = values
-    return out
 
 
 def _xyz_angles(q: Array) -> tuple[Array, Array, Array]:
@@ -180,7 +171,7 @@ class Hexa(Mechanism):
     ) -> "Hexa":
         """The symmetric HEXA of :func:`hexa_layout` [m]; see the module docstring."""
         values = {
-            name: _scalar(name, value)
+            name: positive_scalar(name, value)
             for name, value in (
                 ("pair_radius", pair_radius),
                 ("motor_spacing", motor_spacing),
@@ -396,7 +387,7 @@ class Hexa(Mechanism):
         chains = ChainBodies(
             mass=jnp.asarray(np.stack([arm, rod], axis=1)),
             offset=jnp.asarray(np.stack([along(l), along(m)], axis=1)),
-            inertia=jnp.asarray(np.stack([_slender(arm_i), _slender(rod_i)], axis=1)),
+            inertia=jnp.asarray(np.stack([slender_inertia(arm_i), slender_inertia(rod_i)], axis=1)),
             link=(0, 2),
         )
         output = OutputBody(mass=jnp.asarray(plate), offset=jnp.zeros(3), inertia=jnp.asarray(np.diag(plate_i)))
