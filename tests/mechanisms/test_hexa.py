@@ -171,7 +171,7 @@ def test_rotation_about_the_vertical_meets_a_dk_singularity(default, rotation_ru
     judged = with_dynamics(result, default, default.dynamic_parameters(), ROTATION, SPEED)
     verdict = [e for e in judged.events if e.source in ("dk", "dk+ik")][0].dynamics
     print(f"\n  HEXA rotation about z: {event.kind.value} at t = {event.t:.6f} s, s = {event.s:.6f} rad; "
-          f"growth {verdict['torque_growth']:.3g}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}")
+          f"det order {verdict['det_order']}, exponent {verdict['blowup_exponent']}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}")
     assert verdict["torque_verdict"] == "torque_infeasible"
     assert np.all(np.isfinite(judged["tau"]))
     # The kernel of D_x f: a twist about the vertical (with a little heave).
@@ -219,3 +219,24 @@ def test_reduced_solution_equals_constrained_formulation(model):
     mech, path, params, q = model
     error = check_constrained_formulation(mech, params, path, SPEED, q[spread(np.arange(len(q)), 32)], regular_cond=1e3)
     print(f"\n  HEXA reduced vs constrained: {error:.1e}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["hexa_rotation", "plan_hexa"])
+def test_hexa_verdicts_do_not_depend_on_the_step(name):
+    """The bundled HEXA scenarios' DK verdicts at steps 0.02, 0.01 and 0.005 s (the
+    coarsest three of tests/dynamics/test_verdict_properties.py): one verdict per event."""
+    import dataclasses
+
+    from scpm.io.scenario import run_scenario
+
+    scenario = load_scenario(bundled_scenario(name))
+    by_step = {}
+    for step in (0.02, 0.01, 0.005):
+        result = run_scenario(dataclasses.replace(scenario, step=step))
+        by_step[step] = [(e.t, e.dynamics["torque_verdict"]) for e in result.events if e.source in ("dk", "dk+ik")]
+    assert by_step[0.01], f"{name}: no DK singularity"
+    for t, verdict in by_step[0.01]:
+        assert verdict != "torque_undetermined"
+        for step, events in by_step.items():
+            assert [v for s, v in events if abs(s - t) < 1e-3] == [verdict], (name, t, step, events)

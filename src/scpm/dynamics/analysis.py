@@ -6,17 +6,9 @@ flow, the default) or, as in the paper's section 5, by numerical differentiation
 sampled positions.
 
 ``torque_verdicts`` decides, for each DK event, whether the motion through it needs
-finite torque. At the singular instant (20) is solvable only if t^T r = 0, with t the
-kernel vector of D_x f and r = d_x - h its right-hand side; near it, the part of w_a
-along the kernel is t^T r / sigma_min(D_x f), and by (19) it adds
-|D_theta f t| |t^T r| / sigma_min to the torque. The torque stays bounded through the
-singularity exactly when that kernel torque does, i.e. when t^T r vanishes at least as
-fast as sigma_min. The limit is read off the trajectory itself: the kernel torque at
-offsets of 1 to 10^-4 steps from the event (half-decades, both sides, only where
-cond(D_x f) <= ``RELIABLE_COND`` so that both factors are resolved in float64), against
-its value one step away (floored at 1e-3 of the torque there, below which it is
-round-off). If it grows by more than ``GROWTH_LIMIT`` towards the event the singularity
-is ``torque_infeasible``, else ``torque_consistent``.
+finite torque, from the exact limit of (19)-(20) at the singular instant
+(:mod:`scpm.dynamics.singular_limit`): the orders of the zeros of det D_x f and of the
+numerator D_theta f adj(D_x f)^T (d_x - h) along the flow.
 """
 
 from __future__ import annotations
@@ -32,20 +24,12 @@ from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.parameters import DynamicParameters
+from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
-from scpm.sc.events import DenseOutput
 from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw
-
-GROWTH_LIMIT = 10.0
-"""Growth of t^T r / sigma_min towards a DK singularity above which it is ``torque_infeasible``."""
-
-RELIABLE_COND = 1e10
-"""cond(D_x f) up to which t^T r / sigma_min is resolved well enough to judge the limit."""
-
-_OFFSETS = 10.0 ** -np.arange(0.0, 4.01, 0.5)  # from a DK event, in steps
 
 
 def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, q):
@@ -191,49 +175,43 @@ def trajectory_dynamics(
     return {k: np.asarray(v) for k, v in out.items()}
 
 
-def torque_verdicts(
-    mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult, *, correction_iterations: int = 1
-) -> list[dict | None]:
+_EVENT_CHUNK = 8
+"""Events per call of the compiled expansion: one program shape for any event count."""
+
+
+@cached_jit
+def _expansions(mech, path, law, q):
+    return jax.vmap(partial(expansion_states, mech, path, law))(q)
+
+
+def torque_verdicts(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult) -> list[dict | None]:
     """For each event of ``result``: a torque verdict if it is a DK singularity, else None.
 
     Each verdict holds ``consistency_residual`` = t^T (d_x - h) at the event,
-    ``kernel`` = t (unit, D_x f t = 0), ``cond_dk``, ``torque_growth`` (see module
-    docstring) and ``torque_verdict``: ``torque_consistent`` or ``torque_infeasible``.
+    ``kernel`` = t (unit, D_x f t = 0), ``cond_dk``, and the fields of
+    :class:`scpm.dynamics.singular_limit.SingularLimit` (``torque_verdict``,
+    ``det_order``, ``numerator_order``, ``blowup_exponent``, ``blowup_coefficient``,
+    ``t_singular``). The verdict depends on the event's state only, not on the samples.
     """
     dk = [i for i, e in enumerate(result.events) if e.source in ("dk", "dk+ik")]
     verdicts: list[dict | None] = [None] * len(result.events)
-    if not dk or len(result.t) < 3:
+    if not dk:
         return verdicts
-    step = float(result.t[1] - result.t[0])
-    dense = DenseOutput(mech, path, law, result.t, result.q, correction_iterations, 1e-12)
-    offsets = step * _OFFSETS
-    times = np.concatenate([result.events[i].t + sign * offsets for i in dk for sign in (-1.0, 1.0)])
-    inside = (times >= result.t[0]) & (times <= result.t[-1])
     at_event = np.array([np.concatenate([[result.events[i].s], result.events[i].theta_a]) for i in dk])
-    states = np.concatenate([at_event, dense.describe(np.clip(times, result.t[0], result.t[-1]))["q"]])
-    out = trajectory_dynamics(mech, params, path, law, states)
-    # The torque that the kernel part of w_a carries, |D_theta f t| |t^T r| / sigma_min (19).
-    kernel_torque = (
-        np.abs(out["consistency"])
-        / np.maximum(out["sigma_min_dk"], np.finfo(float).tiny)
-        * np.linalg.norm(out["d_theta_f"] * out["kernel"], axis=1)
-    )[len(dk) :].reshape(len(dk), 2, len(offsets))
-    torque = np.max(np.abs(out["tau"]), axis=1)[len(dk) :].reshape(len(dk), 2, len(offsets))
-    usable = ((out["cond_dk"][len(dk) :] <= RELIABLE_COND) & inside).reshape(len(dk), 2, len(offsets))
+    padded = np.concatenate([at_event, np.repeat(at_event[-1:], -len(dk) % _EVENT_CHUNK, axis=0)])
+    chunks = [_expansions(mech, path, law, padded[k : k + _EVENT_CHUNK]) for k in range(0, len(padded), _EVENT_CHUNK)]
+    offsets = np.concatenate([np.asarray(c[0]) for c in chunks])
+    states = np.concatenate([np.asarray(c[1]) for c in chunks])
+    per_event = states.shape[1]
+    out = trajectory_dynamics(mech, params, path, law, np.concatenate([at_event, states.reshape(-1, states.shape[-1])]))
     for j, i in enumerate(dk):
-        growth = 1.0
-        for side in range(2):
-            kept = kernel_torque[j, side][usable[j, side]]
-            if kept.size >= 2:
-                # Below a thousandth of the torque the kernel part is round-off, not a trend.
-                floor = 1e-3 * torque[j, side, 0] + np.finfo(float).tiny
-                growth = max(growth, float(max(kept[1:].max(), floor) / max(kept[0], floor)))
+        rows = slice(len(dk) + j * per_event, len(dk) + (j + 1) * per_event)
+        limit = singular_limit(result.events[i].t, offsets[j], out["d_x_f"][rows], out["rhs"][rows], out["d_theta_f"][rows])
         verdicts[i] = {
             "consistency_residual": float(out["consistency"][j]),
             "kernel": out["kernel"][j].tolist(),
             "cond_dk": float(out["cond_dk"][j]),
-            "torque_growth": growth,
-            "torque_verdict": "torque_consistent" if growth <= GROWTH_LIMIT else "torque_infeasible",
+            **limit.to_dict(),
         }
     return verdicts
 
@@ -246,13 +224,12 @@ def with_dynamics(
     law: TimeLaw,
     *,
     derivatives: str = "exact",
-    correction_iterations: int = 1,
 ) -> SimulationResult:
     """A copy of ``result`` with torques in its arrays and torque verdicts on its DK events."""
     out = trajectory_dynamics(mech, params, path, law, result.q, derivatives=derivatives, t=result.t)
     arrays = dict(result.arrays)
     for name in ("tau", "w_a", "cond_dk", "ill_conditioned", "consistency", "dtheta_p", "ddtheta_p"):
         arrays[name] = out[name]
-    verdicts = torque_verdicts(mech, params, path, law, result, correction_iterations=correction_iterations)
+    verdicts = torque_verdicts(mech, params, path, law, result)
     events = [e if v is None else dataclasses.replace(e, dynamics=v) for e, v in zip(result.events, verdicts)]
     return dataclasses.replace(result, arrays=arrays, events=events)

@@ -131,6 +131,7 @@ def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) 
         "cond_dk": cond,
         "sigma_min_dk": sigma_min,
         "d_theta_f": j_aa,
+        "d_x_f": d_x_f,
         "kernel": kernel,
         "consistency": kernel @ rhs,
         "ill_conditioned": cond > ILL_CONDITIONED,

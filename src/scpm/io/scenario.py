@@ -178,7 +178,6 @@ def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) 
         scenario.path,
         scenario.law,
         derivatives=scenario.derivatives,
-        correction_iterations=scenario.correction_iterations,
     )
 
 

@@ -525,12 +525,12 @@ def plan_time_law(
         params,
         path,
         law,
-        correction_iterations=correction_iterations,
     )
     limits = dataclasses.replace(limits, torque=np.broadcast_to(np.asarray(limits.torque, float), (mech.n,)))
     sigma_user = _sigma_of_user(user)
     user_ratio = np.max(np.abs(user["tau"]) / limits.torque, axis=1)
-    targets = [i for i, e in enumerate(user.events) if (e.dynamics or {}).get("torque_verdict") == "torque_infeasible"]
+    # An undetermined verdict is planned like an infeasible one: never crossed unplanned.
+    targets = [i for i, e in enumerate(user.events) if (e.dynamics or {}).get("torque_verdict") in ("torque_infeasible", "torque_undetermined")]
 
     def fail(reason, windows=()):
         return PlanResult(feasible=False, reason=reason, user=user, planned=None, law=None, windows=list(windows), fine=[])
@@ -668,7 +668,7 @@ def plan_time_law(
         correction_iterations=correction_iterations,
         event_options=event_options,
     )
-    planned = with_dynamics(planned, mech, params, path, planned_law, correction_iterations=correction_iterations)
+    planned = with_dynamics(planned, mech, params, path, planned_law)
     fine = [_fine_grids(user, planned, law, planned_law, mech, params, path, r.event, options, correction_iterations) for r in reports]
     ratio = np.max(np.abs(planned["tau"]) / limits.torque)
     ratio = max([ratio] + [np.max(np.abs(f["tau_planned"]) / limits.torque) for f in fine])

@@ -9,7 +9,8 @@ about it. A run adds to the scenario's trajectory what the claims need:
   the narrow peaks;
 * the torque at the samples with the paper's procedure, central differences of the
   sampled positions (``derivatives="numerical"``), to see whether a difference from the
-  paper comes from it.
+  paper comes from it;
+* the torque verdicts of the same motion sampled at ``SWEEP_STEPS``, which must agree.
 """
 
 from __future__ import annotations
@@ -31,6 +32,12 @@ ZOOM_HALF_WIDTH = 0.05
 
 ZOOM_STEP = 1e-4
 """Spacing of the fine grid [s]."""
+
+SWEEP_STEPS = (0.01, 0.001, 1e-4)
+"""Sample steps [s] at which the report restates every DK event's torque verdict."""
+
+MATCH_TIME = 1e-3
+"""Events of runs at different steps within this time of each other are the same event [s]."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -68,6 +75,8 @@ class ExampleRun:
         ``trajectory_dynamics`` at the samples with the paper's numerical differentiation.
     zooms : list of Zoom
         One per DK event, in time order.
+    step_verdicts : dict
+        step [s] -> list of (t [s], torque verdict) of the DK events of the run at that step.
     """
 
     example: "Example"
@@ -75,6 +84,7 @@ class ExampleRun:
     result: SimulationResult
     numerical: dict
     zooms: list
+    step_verdicts: dict = dataclasses.field(default_factory=dict)
 
     @property
     def dk_events(self) -> list[Event]:
@@ -82,6 +92,17 @@ class ExampleRun:
 
     def events_of(self, kind: str) -> list[Event]:
         return [e for e in self.result.events if e.kind.value == kind]
+
+    def verdicts_across_steps(self) -> list[tuple[Event, list[str | None]]]:
+        """Per DK event of the run: its verdict at each step of ``step_verdicts`` (None: not found there)."""
+        rows = []
+        for event in self.dk_events:
+            found = []
+            for step in sorted(self.step_verdicts, reverse=True):
+                match = [v for t, v in self.step_verdicts[step] if abs(t - event.t) <= MATCH_TIME]
+                found.append(match[0] if match else None)
+            rows.append((event, found))
+        return rows
 
     def zoom_of(self, event: Event) -> Zoom:
         return next(z for z in self.zooms if z.event is event)
@@ -154,7 +175,18 @@ def run_example(name: str, *, scenario: Scenario | None = None) -> ExampleRun:
         for j, (event, grid) in enumerate(zip(dk, grids)):
             rows = slice(j * len(offsets), (j + 1) * len(offsets))
             zooms.append(Zoom(event=event, t=grid, tau=fine["tau"][rows], cond_dk=fine["cond_dk"][rows]))
-    return ExampleRun(example=example, scenario=scenario, result=result, numerical=numerical, zooms=zooms)
+    return ExampleRun(
+        example=example, scenario=scenario, result=result, numerical=numerical, zooms=zooms, step_verdicts=_step_sweep(scenario, result)
+    )
+
+
+def _step_sweep(scenario: Scenario, result: SimulationResult) -> dict:
+    """step -> [(t, verdict)] of the DK events of the same motion at each of ``SWEEP_STEPS``."""
+    sweep = {}
+    for step in SWEEP_STEPS:
+        run = result if step == scenario.step else run_scenario(dataclasses.replace(scenario, step=step))
+        sweep[step] = [(e.t, e.dynamics["torque_verdict"]) for e in run.events if e.source in ("dk", "dk+ik") and e.dynamics]
+    return sweep
 
 
 def check_claims(run: ExampleRun) -> list[Claim]:
@@ -182,8 +214,12 @@ def _verdict(event: Event) -> str:
     return (event.dynamics or {}).get("torque_verdict", "none")
 
 
-def _growth(event: Event) -> float:
-    return float((event.dynamics or {}).get("torque_growth", float("nan")))
+def _blowup(event: Event) -> str:
+    """The torque's growth law at a DK event, from its singular limit."""
+    d = event.dynamics or {}
+    if d.get("torque_verdict") != "torque_infeasible":
+        return f"bounded (det order {d.get('det_order')}, numerator order {d.get('numerator_order')})"
+    return f"|tau| ~ {d['blowup_coefficient']:.3g} |t - t*|^-{d['blowup_exponent']}"
 
 
 def _elbows(run: ExampleRun, event: Event) -> np.ndarray:
@@ -242,7 +278,7 @@ def _fig2_claims(run: ExampleRun) -> list[Claim]:
                 "With the dual self-motion the torque requirement is very high (ill-conditioned (20)).",
                 f"peak |tau| = {peak:.2e} N m on a {ZOOM_STEP:g} s grid around t = {dual.t:.3f} s, "
                 f"{peak / typical:.1e} times the typical {typical:.2f} N m; verdict {_verdict(dual)} "
-                f"(kernel torque grows {_growth(dual):.1f}x towards the singularity).",
+                f"(torque {_blowup(dual)}).",
                 peak / typical >= 1e3 and _verdict(dual) == "torque_infeasible",
             )
         )
@@ -374,7 +410,7 @@ def _fig5_claims(run: ExampleRun) -> list[Claim]:
                 "There (20), and so the equation of motion, is well-conditioned: the torque graph is smooth "
                 "and the motion through this singularity is feasible.",
                 f"verdict {_verdict(aligned)}: t^T (d_x - h) = {aligned.dynamics['consistency_residual']:.1e}, "
-                f"kernel torque growth {_growth(aligned):.2f}; on the fine grid (+-{ZOOM_HALF_WIDTH} s) max |tau| = "
+                f"torque {_blowup(aligned)}; on the fine grid (+-{ZOOM_HALF_WIDTH} s) max |tau| = "
                 f"{peak:.2f} N m against {edges:.2f} N m at the window's ends (no peak), {reversals} turning point(s).",
                 _verdict(aligned) == "torque_consistent" and peak <= 2.0 * edges and reversals <= 2,
                 "D_x f itself is singular there (cond(D_x f) = "
@@ -464,7 +500,7 @@ def _fig8_claims(run: ExampleRun) -> list[Claim]:
                 "ill_conditioned",
                 "The equation of motion is ill-conditioned at this singularity.",
                 f"cond(D_x f) up to {ill:.1e} on the fine grid (flag threshold {ILL_CONDITIONED:.0e}); verdict "
-                f"{_verdict(event)}, kernel torque growth {_growth(event):.1f}x; peak |tau| = {run.peak_near(event):.3g} N m.",
+                f"{_verdict(event)}, {_blowup(event)}; peak |tau| = {run.peak_near(event):.3g} N m.",
                 ill > ILL_CONDITIONED and _verdict(event) == "torque_infeasible",
             )
         )

@@ -46,6 +46,7 @@ def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str
     for event in result.events:
         verdict = (event.dynamics or {}).get("torque_verdict", "")
         lines.append(f"| {event.t:.4f} | {event.kind.value} | ({', '.join(f'{v:+.4f}' for v in event.x)}) | {verdict} |")
+    lines += _step_section(run)
     lines += [
         "",
         "Torques come from (17)-(20) with velocities and accelerations of the SC flow by automatic "
@@ -54,6 +55,38 @@ def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str
         "",
     ]
     return "\n".join(lines)
+
+
+def _step_section(run: ExampleRun) -> list[str]:
+    """The DK events' verdicts at every step of the step sweep, and whether they agree."""
+    rows = run.verdicts_across_steps()
+    if not rows:
+        return []
+    steps = sorted(run.step_verdicts, reverse=True)
+    agree = all(len(set(found)) == 1 and found[0] is not None for _, found in rows)
+    lines = [
+        "",
+        "## Torque verdicts at other sample steps",
+        "",
+        "The verdict is decided at the singular instant from the exact limit of (19)-(20) "
+        "(orders of the zeros of det D_x f and of the numerator of w_a along the flow), so it "
+        "must not depend on the sample step: the same motion was run at each step below.",
+        "",
+        f"**{'The verdicts agree at every step.' if agree else 'The verdicts do not agree at every step.'}**",
+        "",
+        "| t [s] | kind | " + " | ".join(f"step {step:g} s" for step in steps) + " | law at the singular instant |",
+        "|---|---|" + "---|" * len(steps) + "---|",
+    ]
+    for event, found in rows:
+        d = event.dynamics or {}
+        law = (
+            f"\\|tau\\| ~ {d['blowup_coefficient']:.3g} \\|t - t*\\|^-{d['blowup_exponent']}"
+            if d.get("torque_verdict") == "torque_infeasible"
+            else f"bounded (det D_x f of order {d.get('det_order')})"
+        )
+        cells = [v or "not found" for v in found]
+        lines.append(f"| {event.t:.4f} | {event.kind.value} | " + " | ".join(cells) + f" | {law} |")
+    return lines
 
 
 def _cell(text: str) -> str:

@@ -121,7 +121,8 @@ class Event:
 
     def to_dict(self) -> dict:
         """Plain JSON types; a DK event analysed for torque adds ``consistency_residual``,
-        ``kernel``, ``cond_dk``, ``torque_growth`` and ``torque_verdict``."""
+        ``kernel``, ``cond_dk`` and the torque verdict's fields (``torque_verdict``,
+        ``det_order``, ``numerator_order``, ``blowup_exponent``, ...)."""
         return {
             "t": self.t,
             "s": self.s,

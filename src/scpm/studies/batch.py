@@ -33,12 +33,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from scpm._cache import cached_jit
-from scpm.dynamics.analysis import (
-    _OFFSETS,
-    GROWTH_LIMIT,
-    RELIABLE_COND,
-    inverse_dynamics,
-)
+from scpm.dynamics.analysis import inverse_dynamics
+from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.sc.events import (
     EventKind,
     EventOptions,
@@ -52,7 +48,7 @@ from scpm.studies.maps import determinant, gram_eigenvalues
 KINDS = [kind.value for kind in EventKind]
 WINDOW = 8
 """Samples around a candidate handed to its dense output: every query time lies within
-three steps of the candidate's sample (bracket, dual-self-motion refinement, verdict offsets)."""
+three steps of the candidate's sample (bracket, dual-self-motion refinement)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -239,7 +235,7 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
     -------
     list of list of dict
         Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact``, and for
-        DK events ``torque_verdict`` and ``torque_growth``.
+        DK events the fields of :class:`scpm.dynamics.singular_limit.SingularLimit`.
     """
     options = structure.event_options
     b = q.shape[0]
@@ -308,7 +304,7 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
                  np.where(ik_singular, EventKind.TRIVIAL_SELF_MOTION.value,
                           np.where(np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION.value, EventKind.DK_MASKED.value))),
     )
-    verdicts = _verdicts(dense, params, flat_runs, flat, described, t_last) if params is not None else {}
+    verdicts = _verdicts(dense, params, flat_runs, flat, described) if params is not None else {}
     for i, (r, e) in enumerate(zip(flat_runs, flat)):
         event = {"t": e[0], "kind": str(kind[i]), "source": e[1], "contact": e[2]}
         event.update(verdicts.get(i, {}))
@@ -319,57 +315,29 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
 
 
 @cached_jit
-def _torque_terms(mech, params, path, law, q):
-    """Per state (vmapped over runs' models): |tau|_max, kernel torque, cond(D_x f)."""
+def _expansion_terms(mech, params, path, law, q):
+    """Per DK event (vmapped over the events' models): the expansion offsets of
+    :func:`scpm.dynamics.singular_limit.expansion_states` and (20)'s terms at its states."""
 
     def one(mech, params, path, law, q):
-        d = inverse_dynamics(mech, params, path, law, q)
-        kernel_torque = (
-            jnp.abs(d["consistency"]) / jnp.maximum(d["sigma_min_dk"], jnp.finfo(q.dtype).tiny)
-            * jnp.linalg.norm(d["d_theta_f"] * d["kernel"])
-        )
-        return jnp.max(jnp.abs(d["tau"])), kernel_torque, d["cond_dk"]
+        offsets, states = expansion_states(mech, path, law, q)
+        d = jax.vmap(lambda u: inverse_dynamics(mech, params, path, law, u))(states)
+        return offsets, d["d_x_f"], d["rhs"], d["d_theta_f"]
 
     return jax.vmap(one)(mech, params, path, law, q)
 
 
-def _verdicts(dense: _Dense, params, flat_runs, flat, described, t_last) -> dict[int, dict]:
-    """Torque verdicts of the DK events, as ``scpm.dynamics.analysis.torque_verdicts``."""
-    dk = [i for i, e in enumerate(flat) if e[1] in ("dk", "dk+ik")]
-    if not dk:
-        return {}
-    dk = np.asarray(dk)
-    runs = flat_runs[dk]
-    event_t = np.array([flat[i][0] for i in dk])
-    offsets = dense.step[runs][:, None] * _OFFSETS[None, :]
-    times = np.stack([event_t[:, None] - offsets, event_t[:, None] + offsets], axis=1)  # (E, 2, O)
-    inside = (times >= 0.0) & (times <= t_last[runs][:, None, None])
-    clipped = np.clip(times, 0.0, t_last[runs][:, None, None])
-    states = dense.describe(np.repeat(runs, times[0].size), clipped.ravel())["q"]
-    # The single run evaluates the event itself at its (s, theta_a), the description's q.
-    at_event = described["q"][dk]
-    all_states = np.concatenate([at_event, states])
-    all_runs = np.concatenate([runs, np.repeat(runs, times[0].size)])
-    parts = []
-    for start, used, pad in _blocks(len(all_runs)):
-        idx = np.concatenate([np.arange(start, start + used), np.full(pad, start + used - 1)])
-        mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[all_runs[idx]], dense.models)
-        p = jax.tree_util.tree_map(lambda leaf: leaf[all_runs[idx]], params)
-        parts.append([np.asarray(v)[:used] for v in _torque_terms(mech, p, path, law, all_states[idx])])
-    torque, kernel, cond = (np.concatenate([part[j] for part in parts]) for j in range(3))
-    e = len(dk)
-    shape = (e, 2, len(_OFFSETS))
-    kernel, torque, usable = kernel[e:].reshape(shape), torque[e:].reshape(shape), ((cond[e:] <= RELIABLE_COND).reshape(shape) & inside)
-    out = {}
-    for j, i in enumerate(dk):
-        growth = 1.0
-        for side in range(2):
-            kept = kernel[j, side][usable[j, side]]
-            if kept.size >= 2:
-                floor = 1e-3 * torque[j, side, 0] + np.finfo(float).tiny
-                growth = max(growth, float(max(kept[1:].max(), floor) / max(kept[0], floor)))
-        out[int(i)] = {
-            "torque_growth": growth,
-            "torque_verdict": "torque_consistent" if growth <= GROWTH_LIMIT else "torque_infeasible",
-        }
+def _verdicts(dense: _Dense, params, flat_runs, flat, described) -> dict[int, dict]:
+    """Torque verdicts of the DK events, by the single run's rule (``singular_limit``)."""
+    dk = np.asarray([i for i, e in enumerate(flat) if e[1] in ("dk", "dk+ik")], dtype=int)
+    out: dict[int, dict] = {}
+    for start, used, pad in _blocks(len(dk)):
+        idx = np.concatenate([dk[start : start + used], np.full(pad, dk[start + used - 1])])
+        runs = flat_runs[idx]
+        mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], dense.models)
+        p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
+        offsets, d_x_f, rhs, d_theta_f = (np.asarray(v) for v in _expansion_terms(mech, p, path, law, described["q"][idx]))
+        for j in range(used):
+            i = int(idx[j])
+            out[i] = singular_limit(flat[i][0], offsets[j], d_x_f[j], rhs[j], d_theta_f[j]).to_dict()
     return out

@@ -71,7 +71,7 @@ SECTIONS = ("mechanism", "path", "start", "motion", "events", "dynamics")
 COLUMNS = (
     ["run", "status", "error", "n_samples", "t_end"]
     + [f"n_{kind}" for kind in KINDS]
-    + ["n_events", "n_torque_consistent", "n_torque_infeasible", "peak_tau", "t_peak_tau", "min_cond", "max_cond", "max_residual"]
+    + ["n_events", "n_torque_consistent", "n_torque_infeasible", "n_torque_undetermined", "peak_tau", "t_peak_tau", "min_cond", "max_cond", "max_residual"]
 )
 """Summary columns after the parameter columns; ``status`` is ``completed``,
 ``stationary_point``, ``non_finite`` or ``error``; ``peak_tau`` = max |tau_i| over the
@@ -467,6 +467,7 @@ def _simulate_group(prepared: list[_Prepared], q0: np.ndarray, structure: Struct
             row.update(
                 n_torque_consistent=verdicts.count("torque_consistent"),
                 n_torque_infeasible=verdicts.count("torque_infeasible"),
+                n_torque_undetermined=verdicts.count("torque_undetermined"),
                 peak_tau=float(out["peak_tau"][i]),
                 t_peak_tau=float(out["t_peak_tau"][i]),
             )

@@ -1,0 +1,119 @@
+"""The singular-limit verdict: its numerical core on functions with known orders, and
+its agreement with the torque on refined grids around real DK events."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scpm.dynamics import singular_limit as sl
+from scpm.dynamics.singular_limit import TorqueVerdict, singular_limit
+
+
+def _nodes_times(rho: float) -> np.ndarray:
+    u = np.cos(np.pi * (np.arange(sl.NODES) + 0.5) / sl.NODES)
+    return rho * np.asarray(sl.RADII)[:, None] * u[None, :]
+
+
+def _samples(offsets, det_of_t, numerator_of_t, n=2):
+    """d_x_f, rhs and d_theta_f with det D_x f = det(t) and numerator (N_0, det N_1, ...).
+
+    D_x f = diag(det(t), 1, ...) and D_theta f = 1 give adj(D_x f)^T r = (r_0, det r_1, ...):
+    with r = numerator(t) the first element is N_0 and the others vanish with det.
+    """
+    t = offsets.ravel()
+    d_x_f = np.zeros((t.size, n, n))
+    d_x_f[:, 0, 0] = det_of_t(t)
+    for i in range(1, n):
+        d_x_f[:, i, i] = 1.0
+    numerator = numerator_of_t(t)  # (T, n): the wanted elements of adj(D_x f)^T r
+    rhs = numerator.copy()
+    return d_x_f, rhs, np.ones((t.size, n))
+
+
+@pytest.mark.parametrize("det_order", [1, 2, 3, 4, 6])
+@pytest.mark.parametrize("numerator_order", [0, 1, 2, 3, 5, None])
+def test_orders_exponent_and_coefficient_of_known_functions(rng, det_order, numerator_order):
+    """D = a (t - t*)^d (1 + t), N_0 = c (t - t*)^p (2 - t): the verdict, k = d - p and C = |c / a|."""
+    rho = 10.0 ** rng.uniform(-3, -1)
+    t_star = rho * rng.uniform(-0.05, 0.05)  # the event found a little off the singular instant
+    a, c = rng.uniform(0.5, 2.0) * 10.0 ** rng.uniform(-3, 3), rng.uniform(0.5, 2.0) * 10.0 ** rng.uniform(-3, 3)
+    offsets = _nodes_times(rho)
+    scale = 1.0 / rho  # functions of t / rho, so the coefficients stay O(1) on the disc
+
+    def det(t):
+        return a * ((t - t_star) * scale) ** det_order * (1.0 + t * scale)
+
+    def numerator(t):
+        n0 = np.zeros_like(t) if numerator_order is None else c * ((t - t_star) * scale) ** numerator_order * (2.0 - t * scale)
+        return np.stack([n0, (0.5 + t * scale) * c], axis=1)
+
+    limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
+    assert limit.det_order == det_order
+    assert limit.t_singular == pytest.approx(t_star, abs=1e-9 * rho)
+    if numerator_order is None or numerator_order >= det_order:
+        assert limit.verdict is TorqueVerdict.CONSISTENT
+        assert limit.blowup_exponent == 0
+    else:
+        assert limit.verdict is TorqueVerdict.INFEASIBLE
+        assert limit.numerator_order == numerator_order
+        assert limit.blowup_exponent == det_order - numerator_order
+        # |tau| ~ C |t - t*|^-k with C = |c (2 - t*) / (a (1 + t*))| rho^(d-p) / rho^0... in seconds
+        expected = abs(c * (2.0 - t_star * scale) / (a * (1.0 + t_star * scale))) * rho ** (det_order - numerator_order)
+        assert limit.blowup_coefficient == pytest.approx(expected, rel=1e-6)
+
+
+def test_a_numerator_that_is_round_off_only_is_consistent(rng):
+    """N = 1e-16-level noise (an exactly consistent singularity computed in float64)."""
+    offsets = _nodes_times(0.01)
+
+    def det(t):
+        return (t / 0.01) ** 2 - 0.3 * (t / 0.01) ** 3
+
+    def numerator(t):
+        return np.stack([1e-17 * rng.standard_normal(t.size), 1e-17 * rng.standard_normal(t.size)], axis=1)
+
+    limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
+    assert limit.verdict is TorqueVerdict.CONSISTENT and limit.det_order == 2
+
+
+def test_a_numerator_zero_near_but_not_at_the_singular_instant_is_infeasible():
+    """N vanishes 1e-4 rho away from t*: the torque is unbounded at t* (k = d - 0)."""
+    rho = 0.01
+    offsets = _nodes_times(rho)
+
+    def det(t):
+        return (t / rho) ** 2
+
+    def numerator(t):
+        return np.stack([(t / rho - 1e-4), np.zeros_like(t)], axis=1)
+
+    limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
+    assert limit.verdict is TorqueVerdict.INFEASIBLE and limit.blowup_exponent == 2
+
+
+def test_a_determinant_that_does_not_vanish_is_bounded():
+    """A near approach, det >= 1e-4 of its scale: no singular instant, torque bounded."""
+    offsets = _nodes_times(0.01)
+
+    def det(t):
+        return (t / 0.01) ** 2 + 1e-4
+
+    def numerator(t):
+        return np.stack([np.ones_like(t), np.ones_like(t)], axis=1)
+
+    limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
+    assert limit.verdict is TorqueVerdict.CONSISTENT and limit.det_order == 0
+
+
+def test_a_determinant_that_vanishes_identically_is_undetermined():
+    offsets = _nodes_times(0.01)
+
+    def det(t):
+        return np.zeros_like(t)
+
+    def numerator(t):
+        return np.stack([np.ones_like(t), np.ones_like(t)], axis=1)
+
+    limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
+    assert limit.verdict is TorqueVerdict.UNDETERMINED and "order above" in limit.reason
