@@ -37,8 +37,10 @@ def main() -> None:
         warm = [run_demo(os.path.join(folder, "demo"), env) for _ in range(args.repeats)]
     result = {"first_run_s": first, "warm_cache_median_s": statistics.median(warm), "warm_cache_runs_s": warm}
     print(f"first run (empty compilation cache): {first:.2f} s")
-    print(f"warm cache, median of {args.repeats}: {result['warm_cache_median_s']:.2f} s "
-          f"(min {min(warm):.2f}, max {max(warm):.2f}); target <= 3 s")
+    print(
+        f"warm cache, median of {args.repeats}: {result['warm_cache_median_s']:.2f} s "
+        f"(min {min(warm):.2f}, max {max(warm):.2f}); target <= 3 s"
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(result, fh, indent=2)

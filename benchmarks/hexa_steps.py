@@ -39,7 +39,12 @@ def _setup():
     rotation = PoseLinePath.create([0.0, 0.0, -0.45], [0.0, 0.0, 0.0], [0.0, 0.0, 0.01], [0.0, 0.0, 1.0])
     return {
         "five_bar": (five_bar, line, scpm.NaturalMotion.create(1.0), start_state(five_bar, line, -0.7, working_mode=(1, -1))),
-        "hexa": (hexa, rotation, scpm.SpeedLaw.create(speed=1.0, max_joint_speed=3.0), start_state(hexa, rotation, 0.0, working_mode=[1] * 6)),
+        "hexa": (
+            hexa,
+            rotation,
+            scpm.SpeedLaw.create(speed=1.0, max_joint_speed=3.0),
+            start_state(hexa, rotation, 0.0, working_mode=[1] * 6),
+        ),
     }
 
 

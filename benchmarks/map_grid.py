@@ -47,13 +47,19 @@ def main(argv=None) -> int:
     median = statistics.median(times)
     points = args.resolution**2
     print(f"{args.resolution} x {args.resolution} map, one working mode: first call (with compilation) {first:.2f} s")
-    print(f"after compilation: median {median:.3f} s, min {min(times):.3f} s over {args.repeats} runs "
-          f"({1e9 * median / points:.0f} ns per point); reachable {100 * smap['reachable'].mean():.1f} %")
+    print(
+        f"after compilation: median {median:.3f} s, min {min(times):.3f} s over {args.repeats} runs "
+        f"({1e9 * median / points:.0f} ns per point); reachable {100 * smap['reachable'].mean():.1f} %"
+    )
     ok = median <= TARGET_S
     print(f"target <= {TARGET_S} s: {'met' if ok else 'NOT met'}")
     if args.json:
         with open(args.json, "w") as fh:
-            json.dump({"resolution": args.resolution, "first_s": first, "times_s": times, "median_s": median, "target_s": TARGET_S}, fh, indent=2)
+            json.dump(
+                {"resolution": args.resolution, "first_s": first, "times_s": times, "median_s": median, "target_s": TARGET_S},
+                fh,
+                indent=2,
+            )
     return 0 if ok else 1
 
 

@@ -235,9 +235,19 @@ class CReference:
         self.workdir = workdir
 
     def run(self, mech, path, law, q0, n_steps, *, corrections=1, stop=True, out="-"):
-        vals = [float(v) for v in np.concatenate([
-            np.asarray(q0), np.asarray(mech.a), np.asarray(mech.l), np.asarray(mech.m),
-            np.asarray(path.point0), np.asarray(path.direction)])]
+        vals = [
+            float(v)
+            for v in np.concatenate(
+                [
+                    np.asarray(q0),
+                    np.asarray(mech.a),
+                    np.asarray(mech.l),
+                    np.asarray(mech.m),
+                    np.asarray(path.point0),
+                    np.asarray(path.direction),
+                ]
+            )
+        ]
         args = [self.exe, str(n_steps), float(STEP).hex(), float(law.b0).hex()]
         args += [v.hex() for v in vals]  # hex floats: exact round trip through strtod
         args += [float(STATIONARY_TOL).hex(), str(corrections), str(int(stop)), out]
@@ -285,8 +295,9 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=100_000, help="RK4 steps per run (default 100000)")
     ap.add_argument("--repeats", type=int, default=7, help="timed runs per measurement (default 7)")
     ap.add_argument("--json", metavar="PATH", help="also write the numbers to this JSON file")
-    ap.add_argument("--pin", type=int, metavar="CPU",
-                    help="pin this process (XLA threads, C subprocess) to one CPU before JAX starts")
+    ap.add_argument(
+        "--pin", type=int, metavar="CPU", help="pin this process (XLA threads, C subprocess) to one CPU before JAX starts"
+    )
     args = ap.parse_args(argv)
     if args.steps < N_COMPARE or args.repeats < 1:
         ap.error(f"--steps must be >= {N_COMPARE} and --repeats >= 1")
@@ -297,16 +308,24 @@ def main(argv=None):
     mech, path, law, q0 = setup()
     step = jnp.asarray(STEP)
     cpus = sorted(os.sched_getaffinity(0))
-    print(f"jax {jax.__version__} ({jax.devices()[0].platform}), python {platform.python_version()}, "
-          f"{os.cpu_count()} cpus, affinity {cpus}; steps={n_steps}, repeats={repeats}")
+    print(
+        f"jax {jax.__version__} ({jax.devices()[0].platform}), python {platform.python_version()}, "
+        f"{os.cpu_count()} cpus, affinity {cpus}; steps={n_steps}, repeats={repeats}"
+    )
     print(f"q0 = {np.asarray(q0).tolist()}")
 
     def jax_run(unroll, corrections=1):
-        return integrate(mech, path, law, q0, step, n_steps=n_steps, correction_iterations=corrections,
-                         stop_at_stationary=True, unroll=unroll)
+        return integrate(
+            mech, path, law, q0, step, n_steps=n_steps, correction_iterations=corrections, stop_at_stationary=True, unroll=unroll
+        )
 
-    results = {"steps": n_steps, "repeats": repeats, "jax_version": jax.__version__,
-               "affinity": cpus, "q0": np.asarray(q0).tolist()}
+    results = {
+        "steps": n_steps,
+        "repeats": repeats,
+        "jax_version": jax.__version__,
+        "affinity": cpus,
+        "q0": np.asarray(q0).tolist(),
+    }
     failed = False
     with tempfile.TemporaryDirectory(prefix="sc_rk4_c_") as tmp:
         cref = CReference(tmp)
@@ -317,24 +336,32 @@ def main(argv=None):
         qs_j = np.asarray(qs_j)
         diff_1000 = float(np.max(np.abs(q_c[: N_COMPARE + 1] - qs_j[: N_COMPARE + 1])))
         diff_all = float(np.max(np.abs(q_c - qs_j)))
-        print(f"\nagreement C vs JAX: max|dq| over the first {N_COMPARE} steps = {diff_1000:.3e}"
-              f"  (over all {n_steps}: {diff_all:.3e});  JAX status {Status(int(status_j)).name}, "
-              f"{int(n_valid_j)} valid samples")
+        print(
+            f"\nagreement C vs JAX: max|dq| over the first {N_COMPARE} steps = {diff_1000:.3e}"
+            f"  (over all {n_steps}: {diff_all:.3e});  JAX status {Status(int(status_j)).name}, "
+            f"{int(n_valid_j)} valid samples"
+        )
         if diff_1000 > AGREEMENT_TOL:
             print(f"ERROR: C and JAX trajectories differ by {diff_1000:.3e} > {AGREEMENT_TOL:g}")
             failed = True
         if (n_valid_c, status_c) != (int(n_valid_j), int(status_j)):
             print(f"ERROR: C ended with status {Status(status_c).name} after {n_valid_c} samples")
             failed = True
-        results["agreement"] = {"max_abs_diff_first_1000": diff_1000, "max_abs_diff_all": diff_all,
-                                "jax_status": Status(int(status_j)).name, "jax_n_valid": int(n_valid_j)}
+        results["agreement"] = {
+            "max_abs_diff_first_1000": diff_1000,
+            "max_abs_diff_all": diff_all,
+            "jax_status": Status(int(status_j)).name,
+            "jax_n_valid": int(n_valid_j),
+        }
 
         # constraint residuals, closed loop vs open loop
         res_corr = residual(mech, path, qs_j)
         res_open = residual(mech, path, np.asarray(jax_run(1, corrections=0)[0]))
         res_c = residual(mech, path, q_c)
-        print(f"residual max|f| over {n_steps} steps [m^2]: JAX with correction {res_corr:.3e}, "
-              f"JAX open loop (correction_iterations=0) {res_open:.3e}, C with correction {res_c:.3e}")
+        print(
+            f"residual max|f| over {n_steps} steps [m^2]: JAX with correction {res_corr:.3e}, "
+            f"JAX open loop (correction_iterations=0) {res_open:.3e}, C with correction {res_c:.3e}"
+        )
         results["residual"] = {"jax_corrected": res_corr, "jax_open_loop": res_open, "c_corrected": res_c}
 
         # Timings, interleaved: every round runs C once, then each JAX program once, so
@@ -361,38 +388,68 @@ def main(argv=None):
                 times[key].extend(time_jax(fn, 1, warm=False))
         c_med = statistics.median(c_loop)
         c_sps = n_steps / c_med
-        results["c"] = {"loop_s": c_loop, "wall_s": c_wall, "median_loop_s": c_med,
-                        "median_wall_s": statistics.median(c_wall), "steps_per_s": c_sps}
+        results["c"] = {
+            "loop_s": c_loop,
+            "wall_s": c_wall,
+            "median_loop_s": c_med,
+            "median_wall_s": statistics.median(c_wall),
+            "steps_per_s": c_sps,
+        }
 
         rows = []
         for u in UNROLLS:
             med = statistics.median(times[u])
             per_round = statistics.median(c / j for c, j in zip(c_loop, times[u]))
-            rows.append({"unroll": u, "compile_s": compile_s[u], "times_s": times[u], "median_s": med,
-                         "min_s": min(times[u]), "steps_per_s": n_steps / med, "ratio": (n_steps / med) / c_sps,
-                         "ratio_per_round_median": per_round})
+            rows.append(
+                {
+                    "unroll": u,
+                    "compile_s": compile_s[u],
+                    "times_s": times[u],
+                    "median_s": med,
+                    "min_s": min(times[u]),
+                    "steps_per_s": n_steps / med,
+                    "ratio": (n_steps / med) / c_sps,
+                    "ratio_per_round_median": per_round,
+                }
+            )
         results["jax"] = rows
 
-        print(f"\n{'':<34}{'median s':>10}{'min s':>10}{'steps/s':>12}{'us/step':>9}{'JAX/C':>8}"
-              f"{'compile s':>11}{'JAX/C per round':>17}")
+        print(
+            f"\n{'':<34}{'median s':>10}{'min s':>10}{'steps/s':>12}{'us/step':>9}{'JAX/C':>8}"
+            f"{'compile s':>11}{'JAX/C per round':>17}"
+        )
         print("-" * 111)
         print(_row("C gcc -O2, clock around loop", c_med, min(c_loop), n_steps, c_sps))
         wall = statistics.median(c_wall)
         print(_row("C subprocess wall (incl. exec)", wall, min(c_wall), n_steps, c_sps, ratio=False))
         for r in rows:
-            print(_row(f"JAX integrate unroll={r['unroll']}", r["median_s"], r["min_s"], n_steps, c_sps,
-                       f"{r['compile_s']:>11.2f}{r['ratio_per_round_median']:>17.3f}"))
+            print(
+                _row(
+                    f"JAX integrate unroll={r['unroll']}",
+                    r["median_s"],
+                    r["min_s"],
+                    n_steps,
+                    c_sps,
+                    f"{r['compile_s']:>11.2f}{r['ratio_per_round_median']:>17.3f}",
+                )
+            )
 
         med = statistics.median(times["constant"])
         results["jax_constant_model"] = {"median_s": med, "steps_per_s": n_steps / med, "ratio": (n_steps / med) / c_sps}
         print(_row("JAX, model as constants (unroll=1)", med, min(times["constant"]), n_steps, c_sps))
 
     best = max(rows, key=lambda r: r["steps_per_s"])
-    results["best"] = {"unroll": best["unroll"], "jax_steps_per_s": best["steps_per_s"],
-                       "c_steps_per_s": c_sps, "ratio": best["ratio"],
-                       "ratio_per_round_median": best["ratio_per_round_median"]}
-    print(f"\nbest: unroll={best['unroll']}  jax {best['steps_per_s']:.4g} steps/s  "
-          f"C {c_sps:.4g} steps/s  ratio {best['ratio']:.3f} (per round {best['ratio_per_round_median']:.3f})")
+    results["best"] = {
+        "unroll": best["unroll"],
+        "jax_steps_per_s": best["steps_per_s"],
+        "c_steps_per_s": c_sps,
+        "ratio": best["ratio"],
+        "ratio_per_round_median": best["ratio_per_round_median"],
+    }
+    print(
+        f"\nbest: unroll={best['unroll']}  jax {best['steps_per_s']:.4g} steps/s  "
+        f"C {c_sps:.4g} steps/s  ratio {best['ratio']:.3f} (per round {best['ratio_per_round_median']:.3f})"
+    )
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(results, fh, indent=2)

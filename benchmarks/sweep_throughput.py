@@ -37,9 +37,9 @@ sys.path.insert(0, os.path.dirname(__file__))
 
 import jax
 import numpy as np
-from sc_rk4_vs_c import CReference, setup
 
 import scpm  # noqa: F401
+from sc_rk4_vs_c import CReference, setup
 from scpm.studies.sweep import parse_sweep, run_chunk
 
 TARGET = 1.0e7
@@ -65,28 +65,41 @@ def main(argv=None) -> int:
     base = tomllib.loads(bundled_scenario("demo").read_text())
     base["motion"]["duration"] = args.steps * 0.01
     per_side = int(np.ceil(np.sqrt(args.runs)))
-    sweep = parse_sweep({
-        "sweep": {"chunk": args.chunk}, "scenario": base,
-        "parameter": [
-            {"key": "start.s", "range": [-0.69, 0.69], "count": per_side},
-            {"key": "motion.b", "range": [0.8, 1.2], "count": int(np.ceil(args.runs / per_side))},
-        ],
-    })
-    sweep = type(sweep)(base=sweep.base, parameters=sweep.parameters, runs=sweep.runs[: args.runs], chunk=args.chunk,
-                        fingerprint=sweep.fingerprint, name="throughput")
+    sweep = parse_sweep(
+        {
+            "sweep": {"chunk": args.chunk},
+            "scenario": base,
+            "parameter": [
+                {"key": "start.s", "range": [-0.69, 0.69], "count": per_side},
+                {"key": "motion.b", "range": [0.8, 1.2], "count": int(np.ceil(args.runs / per_side))},
+            ],
+        }
+    )
+    sweep = type(sweep)(
+        base=sweep.base,
+        parameters=sweep.parameters,
+        runs=sweep.runs[: args.runs],
+        chunk=args.chunk,
+        fingerprint=sweep.fingerprint,
+        name="throughput",
+    )
     started = time.perf_counter()
     run_chunk(sweep, 0)
-    print(f"{len(sweep.runs)} runs x {args.steps} steps, chunks of {args.chunk}, {args.workers} worker threads; "
-          f"first chunk with compilation {time.perf_counter() - started:.1f} s")
+    print(
+        f"{len(sweep.runs)} runs x {args.steps} steps, chunks of {args.chunk}, {args.workers} worker threads; "
+        f"first chunk with compilation {time.perf_counter() - started:.1f} s"
+    )
     started = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.workers) as pool:
         rows = [r for chunk in pool.map(lambda i: run_chunk(sweep, i), range(sweep.n_chunks)) for r in chunk]
     elapsed = time.perf_counter() - started
     steps = sum(r["n_samples"] - 1 for r in rows if r["status"] != "error")
     rate = steps / elapsed
-    print(f"end to end (set-up, RK4, measures, torques at every sample, events, verdicts): {elapsed:.2f} s, "
-          f"{rate:.3g} steps/s; {sum(r['status'] == 'error' for r in rows)} error rows, "
-          f"{sum(r['n_events'] or 0 for r in rows if r['status'] != 'error')} events")
+    print(
+        f"end to end (set-up, RK4, measures, torques at every sample, events, verdicts): {elapsed:.2f} s, "
+        f"{rate:.3g} steps/s; {sum(r['status'] == 'error' for r in rows)} error rows, "
+        f"{sum(r['n_events'] or 0 for r in rows if r['status'] != 'error')} events"
+    )
 
     # Where the time goes: one chunk, split into its stages (same machine, same run).
     from scpm.studies import batch
@@ -104,6 +117,7 @@ def main(argv=None) -> int:
             jax.block_until_ready(out) if name == "simulate" else None
             stages[name].append(time.perf_counter() - t)
             return out
+
         return call
 
     sweep_module.simulate_chunk = timed("simulate", original_sim)
@@ -120,8 +134,7 @@ def main(argv=None) -> int:
         cref = CReference(tmp)
         c_times = [cref.run(mech, path, law, q0, args.steps * 100)[0] for _ in range(5)]
     c_rate = args.steps * 100 / statistics.median(c_times)
-    print(f"C reference, one trajectory (RK4 + projection only): {c_rate:.3g} steps/s; "
-          f"sweep / C = {rate / c_rate:.2f}")
+    print(f"C reference, one trajectory (RK4 + projection only): {c_rate:.3g} steps/s; sweep / C = {rate / c_rate:.2f}")
     print(f"target >= {TARGET:.1e} steps/s: {'met' if rate >= TARGET else 'NOT met'}")
 
     # The ceiling: what one lane-step must cost at least, whatever the batching. Each of
@@ -133,18 +146,36 @@ def main(argv=None) -> int:
     from scpm.sc.integrator import integrate
 
     n_rk4 = 100 * args.steps
-    run = lambda: jax.block_until_ready(integrate(mech, path, law, q0, jax.numpy.asarray(0.01), n_steps=n_rk4,  # noqa: E731
-                                                  correction_iterations=1, stop_at_stationary=False))
+
+    def run():
+        return jax.block_until_ready(
+            integrate(
+                mech,
+                path,
+                law,
+                q0,
+                jax.numpy.asarray(0.01),
+                n_steps=n_rk4,
+                correction_iterations=1,
+                stop_at_stationary=False,
+            )
+        )
+
     run()
     rk4 = statistics.median(_timed(run) for _ in range(5)) / n_rk4
     qs = run()[0][:1024]  # on the device: the compiled loop alone, no transfer
     params = mech.dynamic_parameters(output_mass=1.0, elbow_masses=[0.01, 0.01])  # the paper's masses
-    torques = lambda: jax.block_until_ready(_exact(mech, params, path, law, qs))  # noqa: E731
+
+    def torques():
+        return jax.block_until_ready(_exact(mech, params, path, law, qs))
+
     torques()
     tau = statistics.median(_timed(torques) for _ in range(15)) / len(qs)
     ceiling = 2.0 / (rk4 + tau)
-    print(f"ceiling on 2 cores (RK4 step {rk4 * 1e6:.3f} us + torques {tau * 1e6:.3f} us per state, "
-          f"perfect scaling, no measures, no events): {ceiling:.3g} steps/s = {ceiling / TARGET:.2f} x the target")
+    print(
+        f"ceiling on 2 cores (RK4 step {rk4 * 1e6:.3f} us + torques {tau * 1e6:.3f} us per state, "
+        f"perfect scaling, no measures, no events): {ceiling:.3g} steps/s = {ceiling / TARGET:.2f} x the target"
+    )
     return 0
 
 

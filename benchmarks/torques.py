@@ -59,12 +59,11 @@ import jax.numpy as jnp
 import numpy as np
 
 import scpm  # noqa: F401  (float64, XLA flags)
-from scpm.io.scenario import bundled_scenario
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.kinematics import chain_state, closure_partition, joint_coordinates
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces
 from scpm.dynamics.reduced import RCOND, reduced_dynamics
-from scpm.io.scenario import load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
 from scpm.sc.integrator import velocity
 
 TARGET_US = 1.0
@@ -98,9 +97,16 @@ def time_fn(fn, repeats):
 
 def record(results, key, label, times, first, n_states):
     med = statistics.median(times)
-    row = {"label": label, "n_states": n_states, "times_s": times, "median_s": med, "min_s": min(times),
-           "first_call_s": first, "us_per_state": 1e6 * med / n_states,
-           "min_us_per_state": 1e6 * min(times) / n_states}
+    row = {
+        "label": label,
+        "n_states": n_states,
+        "times_s": times,
+        "median_s": med,
+        "min_s": min(times),
+        "first_call_s": first,
+        "us_per_state": 1e6 * med / n_states,
+        "min_us_per_state": 1e6 * min(times) / n_states,
+    }
     row["meets_target"] = row["us_per_state"] <= TARGET_US
     results["timings"][key] = row
     return row
@@ -111,8 +117,10 @@ def print_table(rows, title):
     print(f"{'':<58}{'states':>8}{'median ms':>11}{'us/state':>10}{'min us':>9}{'<=1us':>7}{'1st call s':>11}")
     print("-" * 114)
     for r in rows:
-        print(f"{r['label']:<58}{r['n_states']:>8d}{1e3 * r['median_s']:>11.3f}{r['us_per_state']:>10.3f}"
-              f"{r['min_us_per_state']:>9.3f}{'yes' if r['meets_target'] else 'no':>7}{r['first_call_s']:>11.2f}")
+        print(
+            f"{r['label']:<58}{r['n_states']:>8d}{1e3 * r['median_s']:>11.3f}{r['us_per_state']:>10.3f}"
+            f"{r['min_us_per_state']:>9.3f}{'yes' if r['meets_target'] else 'no':>7}{r['first_call_s']:>11.2f}"
+        )
 
 
 # -- Pinocchio model of the same five-bar ------------------------------------------------
@@ -206,12 +214,17 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
     v = np.ascontiguousarray(np.asarray(states["dphi"]).reshape(-1, 4))
     a = np.ascontiguousarray(np.asarray(states["ddphi"]).reshape(-1, 4))
     n = len(q)
-    print(f"\npinocchio {pin.__version__}: {model.njoints - 1} joints (two 2R branches), nq = {model.nq}, "
-          f"bodies {[round(model.inertias[j].mass, 6) for j in range(1, model.njoints)]} kg")
+    print(
+        f"\npinocchio {pin.__version__}: {model.njoints - 1} joints (two 2R branches), nq = {model.nq}, "
+        f"bodies {[round(model.inertias[j].mass, 6) for j in range(1, model.njoints)]} kg"
+    )
 
     # cross-checks: computeFrameJacobian vs computeJointJacobians + getFrameJacobian, closed form
     rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    c_pin = pin.computeFrameJacobian(model, data, q[0], tips[0], rf)[:2] - pin.computeFrameJacobian(model, data, q[0], tips[1], rf)[:2]
+    c_pin = (
+        pin.computeFrameJacobian(model, data, q[0], tips[0], rf)[:2]
+        - pin.computeFrameJacobian(model, data, q[0], tips[1], rf)[:2]
+    )
     jac_diff = float(np.max(np.abs(c_pin - tip_jacobians(mech, q[:1])[0])))
 
     tau_loop = pinocchio_loop(pin, model, data, tips, q, v, a)
@@ -225,9 +238,11 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
     max_loop, max_batch = float(np.max(err_loop[regular])), float(np.max(err_batch[regular]))
     agree = max(max_loop, max_batch) <= AGREEMENT_TOL
     print(f"tip Jacobians, Pinocchio vs closed form: max |diff| = {jac_diff:.2e}")
-    print(f"torques vs scpm, {int(regular.sum())} of {n} states with cond(D_x f) < {REGULAR_COND:g}: "
-          f"max relative difference {max_loop:.2e} (loop), {max_batch:.2e} (batched); "
-          f"median {float(np.median(err_loop[regular])):.2e}  -> {'OK' if agree else 'FAIL'} (tol {AGREEMENT_TOL:g})")
+    print(
+        f"torques vs scpm, {int(regular.sum())} of {n} states with cond(D_x f) < {REGULAR_COND:g}: "
+        f"max relative difference {max_loop:.2e} (loop), {max_batch:.2e} (batched); "
+        f"median {float(np.median(err_loop[regular])):.2e}  -> {'OK' if agree else 'FAIL'} (tol {AGREEMENT_TOL:g})"
+    )
     print(f"  over all states (incl. near-singular, where (20) is damped): max {float(np.max(err_loop)):.2e}")
 
     rows = []
@@ -258,20 +273,30 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
         "scpm_reduced_big / pin_batched_big": us_big / t["pin_batched_big"]["us_per_state"],
         "scpm_reduced_big / pin_rnea_batched_big": us_big / t["pin_rnea_batched_big"]["us_per_state"],
         "scpm_trajectory / pin_batched": t["a_trajectory_dynamics"]["us_per_state"] / t["pin_batched"]["us_per_state"],
-        "scpm_trajectory_big / pin_batched_big": t["c_trajectory_dynamics"]["us_per_state"] / t["pin_batched_big"]["us_per_state"],
+        "scpm_trajectory_big / pin_batched_big": t["c_trajectory_dynamics"]["us_per_state"]
+        / t["pin_batched_big"]["us_per_state"],
     }
     print("\ntime ratio scpm / Pinocchio (per state, same joint states; < 1: scpm faster)")
     print(f"  scpm reduced, {n} states / Pinocchio Python loop           : {ratios['scpm_reduced / pin_loop']:8.3f}")
     print(f"  scpm reduced, {n} states / Pinocchio batched               : {ratios['scpm_reduced / pin_batched']:8.3f}")
     print(f"  scpm reduced, {big} states / Pinocchio batched            : {ratios['scpm_reduced_big / pin_batched_big']:8.3f}")
-    print(f"  scpm reduced, {big} states / Pinocchio rneaInParallel only: {ratios['scpm_reduced_big / pin_rnea_batched_big']:8.3f}")
+    print(
+        f"  scpm reduced, {big} states / Pinocchio rneaInParallel only: {ratios['scpm_reduced_big / pin_rnea_batched_big']:8.3f}"
+    )
     print("  (scpm end to end, kinematics included, against Pinocchio given the joint states:)")
     print(f"  scpm trajectory_dynamics, {n} states / Pinocchio batched   : {ratios['scpm_trajectory / pin_batched']:8.3f}")
     print(f"  scpm trajectory_dynamics, {big} states / Pinocchio batched: {ratios['scpm_trajectory_big / pin_batched_big']:8.3f}")
-    results["pinocchio"] = {"installed": True, "version": pin.__version__, "tip_jacobian_max_abs_diff": jac_diff,
-                            "regular_states": int(regular.sum()), "max_rel_diff_loop": max_loop,
-                            "max_rel_diff_batched": max_batch, "max_rel_diff_all_states": float(np.max(err_loop)),
-                            "agree": agree, "ratios": ratios}
+    results["pinocchio"] = {
+        "installed": True,
+        "version": pin.__version__,
+        "tip_jacobian_max_abs_diff": jac_diff,
+        "regular_states": int(regular.sum()),
+        "max_rel_diff_loop": max_loop,
+        "max_rel_diff_batched": max_batch,
+        "max_rel_diff_all_states": float(np.max(err_loop)),
+        "agree": agree,
+        "ratios": ratios,
+    }
     return agree
 
 
@@ -282,8 +307,12 @@ def profile(args, results, mech, params, states):
     args_ = tuple(states[k] for k in STATE_KEYS)
 
     def forces(phi, dphi, ddphi):
-        return jnp.stack([generalized_forces(lambda u, du, i=i: chain_energy(mech, params, i, u, du),
-                                             phi[i], dphi[i], ddphi[i]) for i in range(mech.n)])
+        return jnp.stack(
+            [
+                generalized_forces(lambda u, du, i=i: chain_energy(mech, params, i, u, du), phi[i], dphi[i], ddphi[i])
+                for i in range(mech.n)
+            ]
+        )
 
     def blocks(x, phi):
         return [closure_partition(mech, i, x, phi[i]) for i in range(mech.n)]
@@ -302,7 +331,11 @@ def profile(args, results, mech, params, states):
     rows = []
     for key, label, fn in [
         ("prof_reduced_tau", "reduced_dynamics, only tau kept (XLA drops the rest)", lambda: reduced_tau(*args_)),
-        ("prof_forces", "generalized forces d_i of both legs (autodiff)", lambda: f_forces(states["phi"], states["dphi"], states["ddphi"])),
+        (
+            "prof_forces",
+            "generalized forces d_i of both legs (autodiff)",
+            lambda: f_forces(states["phi"], states["dphi"], states["ddphi"]),
+        ),
         ("prof_blocks", "closure blocks of both legs (jacfwd x2 each)", lambda: f_blocks(states["x"], states["phi"])),
         ("prof_svd", "jnp.linalg.svd of (D_x f)^T, (N, 2, 2)", lambda: f_svd(d_x_f_t)),
         ("prof_solve", "jnp.linalg.solve J_pp^T w = d_p, (N, 1, 1), one leg", lambda: f_solve(j_pp_t, rhs[..., None])),
@@ -315,8 +348,10 @@ def profile(args, results, mech, params, states):
     calls = re.findall(r"custom_call @(\w+)", hlo)
     counted = {c: calls.count(c) for c in sorted(set(calls))}
     results["reduced_custom_calls"] = counted
-    print(f"LAPACK custom calls in the lowered reduced solve (XLA:CPU loops over the batch, one call per "
-          f"matrix; they also keep a lax.map loop from compiling natively): {counted}")
+    print(
+        f"LAPACK custom calls in the lowered reduced solve (XLA:CPU loops over the batch, one call per "
+        f"matrix; they also keep a lax.map loop from compiling natively): {counted}"
+    )
 
 
 # -- what-if: the same equations with tiny closed-form linear algebra (benchmark-local) --
@@ -388,18 +423,32 @@ def what_if(args, results, mech, params, path, law, q_big, states_big, tau_big, 
     per_state = partial(tau_closed_form, mech, params)
     end_to_end = lambda qq: per_state(*chain_state_closed_form(mech, path, law, qq))  # noqa: E731
     variants = [
-        ("w_vmap_reduced", "reduced, closed-form 2x2 SVD + divisions, jit vmap",
-         jax.jit(jax.vmap(per_state)), s_args),
-        ("w_map_reduced", "  the same, jit lax.map (one state per native loop step)",
-         jax.jit(lambda *s: jax.lax.map(lambda z: per_state(*z), s)), s_args),
-        ("w_map_chain_state", "chain_state, passive rates by division, jit lax.map",
-         jax.jit(lambda qq: jax.lax.map(partial(chain_state_closed_form, mech, path, law), qq)), (q_big,)),
-        ("w_map_end_to_end", "chain_state + reduced, both closed-form, jit lax.map",
-         jax.jit(lambda qq: jax.lax.map(end_to_end, qq)), (q_big,)),
+        ("w_vmap_reduced", "reduced, closed-form 2x2 SVD + divisions, jit vmap", jax.jit(jax.vmap(per_state)), s_args),
+        (
+            "w_map_reduced",
+            "  the same, jit lax.map (one state per native loop step)",
+            jax.jit(lambda *s: jax.lax.map(lambda z: per_state(*z), s)),
+            s_args,
+        ),
+        (
+            "w_map_chain_state",
+            "chain_state, passive rates by division, jit lax.map",
+            jax.jit(lambda qq: jax.lax.map(partial(chain_state_closed_form, mech, path, law), qq)),
+            (q_big,),
+        ),
+        (
+            "w_map_end_to_end",
+            "chain_state + reduced, both closed-form, jit lax.map",
+            jax.jit(lambda qq: jax.lax.map(end_to_end, qq)),
+            (q_big,),
+        ),
         # ~30x slower per state: on fewer states (a sequential loop's cost per state does not depend on N)
-        ("w_map_scpm_reduced", "scpm's reduced_dynamics (tau) in jit lax.map (LAPACK inside)",
-         jax.jit(lambda *s: jax.lax.map(lambda z: reduced_dynamics(mech, params, *z)["tau"], s)),
-         tuple(v[:SLOW_STATES] for v in s_args)),
+        (
+            "w_map_scpm_reduced",
+            "scpm's reduced_dynamics (tau) in jit lax.map (LAPACK inside)",
+            jax.jit(lambda *s: jax.lax.map(lambda z: reduced_dynamics(mech, params, *z)["tau"], s)),
+            tuple(v[:SLOW_STATES] for v in s_args),
+        ),
     ]
     rows, regular, errors = [], cond_big < REGULAR_COND, {}
     for key, label, fn, fargs in variants:
@@ -410,8 +459,7 @@ def what_if(args, results, mech, params, path, law, q_big, states_big, tau_big, 
             tau = np.asarray(fn(*fargs))
             errors[key] = float(np.max(relative_error(tau, tau_big[:used])[regular[:used]]))
     print_table(rows, "what-if, benchmark-local re-implementations (not scpm's code), same states")
-    print("max relative tau difference to scpm at cond(D_x f) < 100: "
-          + ", ".join(f"{k} {v:.1e}" for k, v in errors.items()))
+    print("max relative tau difference to scpm at cond(D_x f) < 100: " + ", ".join(f"{k} {v:.1e}" for k, v in errors.items()))
     results["what_if_max_rel_diff"] = errors
 
 
@@ -433,18 +481,28 @@ def main(argv=None):
         os.execv(sys.executable, [sys.executable, *sys.argv])
 
     cpus = sorted(os.sched_getaffinity(0))
-    print(f"jax {jax.__version__} ({jax.devices()[0].platform}), python {platform.python_version()}, "
-          f"numpy {np.__version__}, {os.cpu_count()} cpus, affinity {cpus}; batch={args.batch}, repeats={args.repeats}")
+    print(
+        f"jax {jax.__version__} ({jax.devices()[0].platform}), python {platform.python_version()}, "
+        f"numpy {np.__version__}, {os.cpu_count()} cpus, affinity {cpus}; batch={args.batch}, repeats={args.repeats}"
+    )
     t = time.perf_counter()
     sc = load_scenario(bundled_scenario("demo"))
     result = run_scenario(sc)
-    print(f"demo scenario: {len(result.q)} states, simulated with torques in {time.perf_counter() - t:.1f} s "
-          f"(compilation included)")
+    print(
+        f"demo scenario: {len(result.q)} states, simulated with torques in {time.perf_counter() - t:.1f} s (compilation included)"
+    )
     mech, params, path, law = sc.mechanism, sc.dynamics, sc.path, sc.law
     q = np.asarray(result.q)
     n = len(q)
-    results = {"jax_version": jax.__version__, "affinity": cpus, "n_states": n, "batch": args.batch,
-               "repeats": args.repeats, "target_us_per_state": TARGET_US, "timings": {}}
+    results = {
+        "jax_version": jax.__version__,
+        "affinity": cpus,
+        "n_states": n,
+        "batch": args.batch,
+        "repeats": args.repeats,
+        "target_us_per_state": TARGET_US,
+        "timings": {},
+    }
 
     # (a) end to end
     out_a = trajectory_dynamics(mech, params, path, law, q)
@@ -487,16 +545,17 @@ def main(argv=None):
     rows.append(record(results, "c_trajectory_dynamics", "    trajectory_dynamics, exact, end to end", times, first, big))
 
     print_table(rows, f"scpm torques (target <= {TARGET_US:g} us per state)")
-    print(f"\ntau: (a) vs (b) max |diff| = {diff_ab:.2e} N m; (a) vs run_scenario's arrays: {diff_run:.2e} N m; "
-          f"max |tau| = {float(np.max(np.abs(tau_a))):.3g} N m; {int((cond < REGULAR_COND).sum())} of {n} states "
-          f"with cond(D_x f) < {REGULAR_COND:g}, max cond {float(np.max(cond)):.3g}")
+    print(
+        f"\ntau: (a) vs (b) max |diff| = {diff_ab:.2e} N m; (a) vs run_scenario's arrays: {diff_run:.2e} N m; "
+        f"max |tau| = {float(np.max(np.abs(tau_a))):.3g} N m; {int((cond < REGULAR_COND).sum())} of {n} states "
+        f"with cond(D_x f) < {REGULAR_COND:g}, max cond {float(np.max(cond)):.3g}"
+    )
     results["tau_diff_a_vs_b"] = diff_ab
     results["tau_diff_a_vs_run_scenario"] = diff_run
 
     out_big = jax.block_until_ready(reduced(*sb_args))
     profile(args, results, mech, params, states_big)
-    what_if(args, results, mech, params, path, law, q_big, states_big,
-            np.asarray(out_big["tau"]), np.asarray(out_big["cond_dk"]))
+    what_if(args, results, mech, params, path, law, q_big, states_big, np.asarray(out_big["tau"]), np.asarray(out_big["cond_dk"]))
 
     t = results["timings"]
     verdict = {
@@ -510,17 +569,20 @@ def main(argv=None):
     # The target proper: torques over a whole trajectory, scpm's own route (a), end to end.
     verdict["target_met_trajectory"] = max(verdict["trajectory_dynamics_us"], verdict["trajectory_dynamics_big_us"]) <= TARGET_US
     results["verdict"] = verdict
-    print(f"\ntarget <= {TARGET_US:g} us/state: trajectory_dynamics end to end {verdict['trajectory_dynamics_us']:.3f} us "
-          f"on the demo ({n} states), {verdict['trajectory_dynamics_big_us']:.3f} us at {big} states "
-          f"({'met' if verdict['target_met_trajectory'] else 'NOT met'}); jit-vmap routes: reduced solve at {big} states "
-          f"{verdict['reduced_at_scale_us']:.3f} us ({'met' if verdict['target_met_reduced'] else 'NOT met'}), "
-          f"chain_state + reduced {verdict['end_to_end_at_scale_us']:.3f} us "
-          f"({'met' if verdict['target_met_end_to_end'] else 'NOT met'})")
+    print(
+        f"\ntarget <= {TARGET_US:g} us/state: trajectory_dynamics end to end {verdict['trajectory_dynamics_us']:.3f} us "
+        f"on the demo ({n} states), {verdict['trajectory_dynamics_big_us']:.3f} us at {big} states "
+        f"({'met' if verdict['target_met_trajectory'] else 'NOT met'}); jit-vmap routes: reduced solve at {big} states "
+        f"{verdict['reduced_at_scale_us']:.3f} us ({'met' if verdict['target_met_reduced'] else 'NOT met'}), "
+        f"chain_state + reduced {verdict['end_to_end_at_scale_us']:.3f} us "
+        f"({'met' if verdict['target_met_end_to_end'] else 'NOT met'})"
+    )
 
     ok = True
     if not args.no_pinocchio:
-        ok = pinocchio_part(args, results, mech, params, states, tau_b, cond,
-                            t["b_reduced"]["us_per_state"], t["c_reduced"]["us_per_state"])
+        ok = pinocchio_part(
+            args, results, mech, params, states, tau_b, cond, t["b_reduced"]["us_per_state"], t["c_reduced"]["us_per_state"]
+        )
     else:
         results["pinocchio"] = {"skipped": True}
     if args.json:

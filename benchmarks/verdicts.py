@@ -39,9 +39,17 @@ def main() -> None:
     sc = load_scenario(bundled_scenario(args.scenario))
 
     def run():
-        return simulate(sc.mechanism, sc.path, sc.law, sc.q0, duration=sc.duration, step=sc.step,
-                        correction_iterations=sc.correction_iterations, stop_at_stationary=sc.stop_at_stationary,
-                        event_options=sc.event_options)
+        return simulate(
+            sc.mechanism,
+            sc.path,
+            sc.law,
+            sc.q0,
+            duration=sc.duration,
+            step=sc.step,
+            correction_iterations=sc.correction_iterations,
+            stop_at_stationary=sc.stop_at_stationary,
+            event_options=sc.event_options,
+        )
 
     result = run()
     dk = sum(e.source in ("dk", "dk+ik") for e in result.events)
@@ -51,9 +59,11 @@ def main() -> None:
     print(f"{args.scenario}: {len(result.t)} samples, {len(result.events)} events, {dk} DK events")
     print(f"  simulation with events (median of {args.repeats}): {simulation * 1e3:.1f} ms")
     print(f"  torques at every sample:                 {torques * 1e3:.1f} ms")
-    print(f"  torque verdicts of all DK events:        {verdicts * 1e3:.1f} ms "
-          f"({verdicts / max(dk, 1) * 1e3:.2f} ms per event); target <= {TARGET_S:g} s: "
-          f"{'met' if verdicts <= TARGET_S else 'NOT met'}")
+    print(
+        f"  torque verdicts of all DK events:        {verdicts * 1e3:.1f} ms "
+        f"({verdicts / max(dk, 1) * 1e3:.2f} ms per event); target <= {TARGET_S:g} s: "
+        f"{'met' if verdicts <= TARGET_S else 'NOT met'}"
+    )
 
 
 if __name__ == "__main__":

@@ -1,12 +1,34 @@
-"""Shared fixtures: the mechanisms, a seeded RNG and the standard line path."""
+"""Shared fixtures: the mechanisms, a seeded RNG and the standard line path; one
+program cache per test run."""
 
 from __future__ import annotations
+
+import os
+import shutil
+import tempfile
 
 import numpy as np
 import pytest
 
 import scpm  # noqa: F401  (enables float64 before any array is built)
-from scpm import FiveBar, LinePath
+from scpm import FiveBar, LinePath, _cache
+
+
+def pytest_configure(config):
+    """Compiled programs go to a temporary folder of this run, shared by the xdist workers
+    and by the CLI subprocesses (``SCPM_CACHE_DIR``): each program compiles once per run,
+    and the user's own cache is never touched."""
+    os.environ.setdefault("MPLBACKEND", "Agg")  # figures to files, as the CLI does
+    if not hasattr(config, "workerinput"):  # the controller (or a run without xdist)
+        config.scpm_cache = tempfile.mkdtemp(prefix="scpm-test-programs-")
+        os.environ["SCPM_CACHE_DIR"] = config.scpm_cache
+    _cache.enable(os.environ["SCPM_CACHE_DIR"])
+
+
+def pytest_unconfigure(config):
+    folder = getattr(config, "scpm_cache", None)
+    if folder:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture

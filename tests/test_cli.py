@@ -78,8 +78,14 @@ def test_demo_writes_figure(tmp_path):
     # the demo has the paper's masses: torques and verdicts come with it
     data = np.load(tmp_path / "demo" / "trajectory.npz")
     n_samples = len(data["t"])
-    for name, shape in {"tau": (n_samples, 2), "w_a": (n_samples, 2), "cond_dk": (n_samples,),
-                        "ill_conditioned": (n_samples,), "dtheta_p": (n_samples, 2), "ddtheta_p": (n_samples, 2)}.items():
+    for name, shape in {
+        "tau": (n_samples, 2),
+        "w_a": (n_samples, 2),
+        "cond_dk": (n_samples,),
+        "ill_conditioned": (n_samples,),
+        "dtheta_p": (n_samples, 2),
+        "ddtheta_p": (n_samples, 2),
+    }.items():
         assert data[name].shape == shape, name
     assert np.all(np.isfinite(data["tau"]))
     events = json.loads((tmp_path / "demo" / "events.json").read_text())

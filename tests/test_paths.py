@@ -81,7 +81,7 @@ def test_circle_derivatives_are_analytic(rng):
     npt.assert_allclose(g2, -r * w**2 * np.column_stack([np.cos(angle), np.sin(angle)]), rtol=1e-13, atol=1e-15)
     # |g'| = r |w| is constant; g'' points to the centre.
     npt.assert_allclose(np.linalg.norm(g1, axis=1), r * abs(w), rtol=1e-14)
-    npt.assert_allclose(np.einsum("ij,ij->i", g2, g - c), -r**2 * w**2, rtol=1e-13)
+    npt.assert_allclose(np.einsum("ij,ij->i", g2, g - c), -(r**2) * w**2, rtol=1e-13)
 
 
 def test_custom_path_new_params_change_result():

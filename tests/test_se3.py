@@ -66,7 +66,7 @@ def test_retract_velocity_is_the_twist(rng):
     for _ in range(10):
         x = _random_pose(rng)
         xi_rate = jnp.asarray(rng.normal(size=6))
-        _, dx = jax.jvp(lambda u: retract_pose(x, u), (jnp.zeros(6),), (xi_rate,))
+        _, dx = jax.jvp(lambda u, x=x: retract_pose(x, u), (jnp.zeros(6),), (xi_rate,))
         npt.assert_allclose(twist_from_rate(x, dx), xi_rate, atol=1e-14)
         # The rotation part of the rate is hat(omega) R: omega in the base frame.
         npt.assert_allclose(pose_parts(dx)[1], hat(xi_rate[3:]) @ pose_parts(x)[1], atol=1e-14)
@@ -80,7 +80,7 @@ def test_chart_is_a_second_order_retraction(rng):
 
     def motion(t):
         rotation = exp_so3(jnp.asarray(w0) + t * jnp.asarray(w1) + t**2 * jnp.asarray(w2))
-        return jnp.concatenate([jnp.array([t, t**2, -t**3]), rotation.reshape(9)])
+        return jnp.concatenate([jnp.array([t, t**2, -(t**3)]), rotation.reshape(9)])
 
     t0, h = 0.3, 1e-3
     twist = lambda t: twist_from_rate(motion(t), jax.jacfwd(motion)(t))  # noqa: E731
@@ -98,7 +98,11 @@ def test_pose_line_path():
         x = path.point(jnp.asarray(s))
         p, r = pose_parts(x)
         npt.assert_allclose(p, [0.1, 0.0, -0.4 + 0.5 * s], atol=1e-15)
-        npt.assert_allclose(r, np_expm(np.asarray(hat(jnp.array([0.0, 0.0, s])))) @ np_expm(np.asarray(hat(jnp.array([0.0, 0.2, 0.0])))), atol=1e-14)
+        npt.assert_allclose(
+            r,
+            np_expm(np.asarray(hat(jnp.array([0.0, 0.0, s])))) @ np_expm(np.asarray(hat(jnp.array([0.0, 0.2, 0.0])))),
+            atol=1e-14,
+        )
         npt.assert_allclose(twist_from_rate(x, path.tangent(jnp.asarray(s))), [0.0, 0.0, 0.5, 0.0, 0.0, 1.0], atol=1e-14)
     with pytest.raises(ValueError, match="^path.direction:"):
         PoseLinePath.create([0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
@@ -108,10 +112,22 @@ def test_pose_line_path():
 
 def test_pose_line_in_a_scenario_names_bad_fields():
     data = {
-        "mechanism": {"kind": "hexa", "pair_radius": 0.2, "motor_spacing": 0.08, "platform_radius": 0.08, "platform_spacing": 0.03,
-                      "l": [0.2] * 6, "m": [0.45] * 6},
-        "path": {"kind": "pose_line", "point": [0.0, 0.0, -0.45], "rotation": [0.0, 0.0, 0.0], "direction": [0.0, 0.0, 0.0],
-                 "rotation_rate": [0.0, 0.0, 1.0]},
+        "mechanism": {
+            "kind": "hexa",
+            "pair_radius": 0.2,
+            "motor_spacing": 0.08,
+            "platform_radius": 0.08,
+            "platform_spacing": 0.03,
+            "l": [0.2] * 6,
+            "m": [0.45] * 6,
+        },
+        "path": {
+            "kind": "pose_line",
+            "point": [0.0, 0.0, -0.45],
+            "rotation": [0.0, 0.0, 0.0],
+            "direction": [0.0, 0.0, 0.0],
+            "rotation_rate": [0.0, 0.0, 1.0],
+        },
         "start": {"s": 0.0, "working_mode": [1] * 6},
         "motion": {"duration": 1.0},
     }

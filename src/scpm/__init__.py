@@ -28,6 +28,7 @@ import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 
+from scpm.io.scenario import Scenario, ScenarioError, load_scenario, run_scenario  # noqa: E402
 from scpm.mechanisms import FiveBar, Mechanism, ThreeRRR  # noqa: E402
 from scpm.paths import CustomPath, LinePath, Path  # noqa: E402
 from scpm.sc import (  # noqa: E402
@@ -43,7 +44,6 @@ from scpm.sc import (  # noqa: E402
     null_vector_minors,
     simulate,
 )
-from scpm.io.scenario import Scenario, ScenarioError, load_scenario, run_scenario  # noqa: E402
 
 __version__ = "0.1.0"
 

@@ -73,7 +73,9 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
     if fn is None:
         return functools.partial(cached_jit, static_argnames=static_argnames, compiler_options=compiler_options)
     traced = jax.jit(fn, static_argnames=static_argnames)  # what nests in other jits
-    jitted = traced if compiler_options is None else jax.jit(fn, static_argnames=static_argnames, compiler_options=compiler_options)
+    jitted = (
+        traced if compiler_options is None else jax.jit(fn, static_argnames=static_argnames, compiler_options=compiler_options)
+    )
 
     @functools.wraps(fn)
     def call(*args, **kwargs):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from scpm.commands._common import EXIT_BAD_INPUT, enable_caches
@@ -24,6 +25,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # The commands write figures to files: matplotlib's file backend, chosen here and not
+    # by scpm.plotting, which leaves a library user's backend as it is.
+    os.environ["MPLBACKEND"] = "Agg"
     args = build_parser().parse_args(argv)
     from scpm.io.scenario import ScenarioError
 

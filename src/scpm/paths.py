@@ -64,15 +64,14 @@ class LinePath(Path):
     parameter_names: ClassVar[tuple[str, ...]] = ("point", "direction")
 
     @classmethod
-    def create(cls, point, direction) -> "LinePath":
+    def create(cls, point, direction) -> LinePath:
         point = np.asarray(point, dtype=float)  # NumPy: no compiled dispatch for a check
         direction = np.asarray(direction, dtype=float)
         if point.ndim != 1:
             raise ValueError(f"path.point: expected a vector, got shape {tuple(point.shape)}")
         if direction.shape != point.shape:
             raise ValueError(
-                f"path.direction: expected {point.shape[0]} values like path.point, "
-                f"got shape {tuple(direction.shape)}"
+                f"path.direction: expected {point.shape[0]} values like path.point, got shape {tuple(direction.shape)}"
             )
         for name, value in (("point", point), ("direction", direction)):
             if not np.all(np.isfinite(value)):

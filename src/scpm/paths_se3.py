@@ -63,7 +63,7 @@ class PoseLinePath(Path):
     parameter_names: ClassVar[tuple[str, ...]] = ("point", "rotation", "direction", "rotation_rate")
 
     @classmethod
-    def create(cls, point, rotation, direction, rotation_rate) -> "PoseLinePath":
+    def create(cls, point, rotation, direction, rotation_rate) -> PoseLinePath:
         """From plain numbers: ``rotation`` is R0 as a rotation vector (axis times angle) [rad]."""
         point, rotation = _vector3("point", point), _vector3("rotation", rotation)
         direction, rate = _vector3("direction", direction), _vector3("rotation_rate", rotation_rate)

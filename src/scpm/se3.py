@@ -42,9 +42,7 @@ def hat(w: Array) -> Array:
 
 def vee(matrix: Array) -> Array:
     """The vector of the skew part of a (3, 3) matrix, shape (3,); vee(hat(w)) = w."""
-    return 0.5 * jnp.stack(
-        [matrix[2, 1] - matrix[1, 2], matrix[0, 2] - matrix[2, 0], matrix[1, 0] - matrix[0, 1]]
-    )
+    return 0.5 * jnp.stack([matrix[2, 1] - matrix[1, 2], matrix[0, 2] - matrix[2, 0], matrix[1, 0] - matrix[0, 1]])
 
 
 def exp_so3(w: Array) -> Array:
@@ -131,6 +129,7 @@ def newton_direct_kinematics(mech, theta_a: Array, x_guess: Array, iterations: i
     residual : Array, shape ()
         max_i |f_i| at the returned pose.
     """
+
     def step(_, x):
         jac = jax.jacfwd(lambda xi: mech.constraint(mech.retract(x, xi), theta_a))(jnp.zeros(mech.n, dtype=x.dtype))
         return mech.retract(x, -jnp.linalg.solve(jac, mech.constraint(x, theta_a)))

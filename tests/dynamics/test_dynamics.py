@@ -1,6 +1,7 @@
 """Dynamics under the SC parameterization, each quantity checked by an independent route."""
 
 import dataclasses
+import tomllib
 from functools import partial
 
 import jax
@@ -9,15 +10,12 @@ import numpy as np
 import pytest
 
 import scpm
-from scpm.io.scenario import bundled_scenario
 from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dynamics
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates
 from scpm.dynamics.reduced import reduced_dynamics
-from scpm.io.scenario import ScenarioError, load_scenario, parse_scenario, run_scenario, start_state
+from scpm.io.scenario import ScenarioError, bundled_scenario, load_scenario, parse_scenario, run_scenario, start_state
 from scpm.sc.integrator import velocity
-
-import tomllib
 
 
 @pytest.fixture(scope="module")
@@ -161,9 +159,7 @@ def test_exact_accelerations_agree_with_numerical_differentiation(asym_run):
     for step in (0.01, 0.005):
         result = scpm.simulate(mech, path, law, q0, duration=2.0, step=step)
         exact = trajectory_dynamics(mech, _rigid_with_gravity(mech), path, law, result.q)
-        numeric = trajectory_dynamics(
-            mech, _rigid_with_gravity(mech), path, law, result.q, derivatives="numerical", t=result.t
-        )
+        numeric = trajectory_dynamics(mech, _rigid_with_gravity(mech), path, law, result.q, derivatives="numerical", t=result.t)
         inner = slice(2, -2)
         regular = _regular(exact, 1e2)[inner]
         errors.append(np.max(np.abs(exact["ddtheta_p"][inner] - numeric["ddtheta_p"][inner])[regular]))

@@ -70,7 +70,9 @@ def _verdicts_at_every_step(name: str, q0, law, lead: float) -> dict[float, list
     scenario, _ = _reference(name)
     out = {}
     for step in STEPS:
-        run = dataclasses.replace(scenario, q0=np.asarray(q0), law=law, step=step, duration=SAMPLES * step, stop_at_stationary=True)
+        run = dataclasses.replace(
+            scenario, q0=np.asarray(q0), law=law, step=step, duration=SAMPLES * step, stop_at_stationary=True
+        )
         result = run_scenario(run)
         out[step] = [(e.t, e.dynamics["torque_verdict"]) for e in _dk(result)]
     return out
@@ -80,7 +82,9 @@ def _assert_step_independent(name: str, by_step: dict[float, list], lead: float)
     """Every DK event of the common window has one verdict at every step; the target event is found at all."""
     window = SAMPLES * min(STEPS) - 0.01
     reference = [(t, v) for t, v in by_step[min(STEPS)] if 0.005 < t < window]
-    assert any(abs(t - lead) < 1e-3 for t, _ in reference), f"{name}: target event at {lead:.4f} s not found: {by_step[min(STEPS)]}"
+    assert any(abs(t - lead) < 1e-3 for t, _ in reference), (
+        f"{name}: target event at {lead:.4f} s not found: {by_step[min(STEPS)]}"
+    )
     for t, verdict in reference:
         for step, events in by_step.items():
             match = [v for s, v in events if abs(s - t) < 1e-3]
@@ -139,7 +143,12 @@ def test_verdicts_agree_with_the_torque_near_the_singular_instant(name):
                 assert peak[-1] == pytest.approx(c * d[-1] ** -k, rel=0.01), (name, event.t, side, peak, d)
             else:
                 assert verdict["torque_verdict"] == "torque_consistent"
-                assert np.max(peak) <= 1.05 * peak[0] + 1e-9 and np.ptp(peak[-3:]) <= 0.01 * peak[0] + 1e-9, (name, event.t, side, peak)
+                assert np.max(peak) <= 1.05 * peak[0] + 1e-9 and np.ptp(peak[-3:]) <= 0.01 * peak[0] + 1e-9, (
+                    name,
+                    event.t,
+                    side,
+                    peak,
+                )
 
 
 def test_the_papers_five_bar_verdicts():

@@ -58,7 +58,6 @@ def _chains_one(mech, x, theta):
 batched_chains = jax.jit(jax.vmap(_chains_one, in_axes=(None, 0, 0)))
 
 
-
 def central_jacobian(fn, u, h=1e-5):
     """Central differences of fn at u, shape (len(fn(u)), len(u))."""
     u = np.asarray(u, dtype=float)
@@ -93,7 +92,9 @@ def check_output_jacobian(mech, x, theta) -> np.ndarray:
     """D_x f against central differences in the chart xi -> f(retract(x, xi)); returns D_x f."""
     jac = np.asarray(_OUT_JAC(mech, jnp.asarray(x), jnp.asarray(theta)))
     assert jac.shape == (mech.n, mech.n)
-    fd = central_jacobian(lambda xi: _CONSTRAINT_AT_CHART(mech, jnp.asarray(x), jnp.asarray(xi), jnp.asarray(theta)), np.zeros(mech.n))
+    fd = central_jacobian(
+        lambda xi: _CONSTRAINT_AT_CHART(mech, jnp.asarray(x), jnp.asarray(xi), jnp.asarray(theta)), np.zeros(mech.n)
+    )
     assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
     return jac
 

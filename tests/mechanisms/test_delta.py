@@ -10,13 +10,13 @@ Run with ``-s`` to see the measured quantities.
 from __future__ import annotations
 
 import itertools
+import tomllib
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import numpy.testing as npt
 import pytest
-import tomllib
 from generic import (
     batched_chains,
     batched_constraint,
@@ -54,7 +54,9 @@ def default():
 
 def _asymmetric():
     """Every leg different and the legs not at 120 degrees: catches swapped legs and rows."""
-    return Delta.from_legs(np.radians([3.0, 118.0, 245.0]), (0.21, 0.19, 0.2), (0.05, 0.06, 0.045), (0.36, 0.33, 0.35), (0.82, 0.78, 0.8))
+    return Delta.from_legs(
+        np.radians([3.0, 118.0, 245.0]), (0.21, 0.19, 0.2), (0.05, 0.06, 0.045), (0.36, 0.33, 0.35), (0.82, 0.78, 0.8)
+    )
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +90,9 @@ def np_elbows(mech, theta):
 
 def np_elbow_rates(mech, theta):
     """dB_i / dtheta_i, shape (3, 3)."""
-    return np.asarray(mech.l)[:, None] * (-np.sin(theta)[:, None] * np_radial(mech) - np.cos(theta)[:, None] * np.array([0.0, 0.0, 1.0]))
+    return np.asarray(mech.l)[:, None] * (
+        -np.sin(theta)[:, None] * np_radial(mech) - np.cos(theta)[:, None] * np.array([0.0, 0.0, 1.0])
+    )
 
 
 def random_reachable(mech, rng, count, margin=0.05):
@@ -113,7 +117,9 @@ def test_inverse_kinematics_satisfies_constraint_and_working_mode(mech, rng, wm)
     xs = random_reachable(mech, rng, 60)
     thetas = ik(mech, xs, wm)
     assert np.max(np.abs(np.asarray(batched_constraint(mech, jnp.asarray(xs), jnp.asarray(thetas))))) < 1e-12
-    npt.assert_array_equal(np.asarray(batched_working_mode(mech, jnp.asarray(xs), jnp.asarray(thetas))), np.broadcast_to(wm, xs.shape))
+    npt.assert_array_equal(
+        np.asarray(batched_working_mode(mech, jnp.asarray(xs), jnp.asarray(thetas))), np.broadcast_to(wm, xs.shape)
+    )
     axes = np.stack([-np.sin(np.asarray(mech.angle)), np.cos(np.asarray(mech.angle)), np.zeros(3)], axis=-1)
     for x, theta in zip(xs, thetas):
         platform, elbows, base = np_platform(mech, x), np_elbows(mech, theta), np_base(mech)
@@ -168,7 +174,14 @@ def test_passive_joints_and_sub_chains(mech, rng):
         psi1, psi2 = theta + p[:, 1], p[:, 2]
         angle = np.asarray(mech.angle)
         u_leg = np.stack([np.cos(psi1) * np.cos(psi2), np.sin(psi2), -np.sin(psi1) * np.cos(psi2)], axis=-1)
-        u = np.stack([np.cos(angle) * u_leg[:, 0] - np.sin(angle) * u_leg[:, 1], np.sin(angle) * u_leg[:, 0] + np.cos(angle) * u_leg[:, 1], u_leg[:, 2]], -1)
+        u = np.stack(
+            [
+                np.cos(angle) * u_leg[:, 0] - np.sin(angle) * u_leg[:, 1],
+                np.sin(angle) * u_leg[:, 0] + np.cos(angle) * u_leg[:, 1],
+                u_leg[:, 2],
+            ],
+            -1,
+        )
         npt.assert_allclose(np_elbows(mech, theta) + m[:, None] * u, np_platform(mech, x), atol=1e-12)
         # (14): f_i free of the passive joints; J_pp = [[0, -m], [m cos psi2, 0]].
         npt.assert_array_equal(dp[:, 0, 1:], 0.0)
@@ -362,7 +375,9 @@ def closed_form_static_torques(mech, x, theta, *, platform_mass, arm_masses, rod
 def test_static_torques_on_the_centre_line_match_the_closed_form(default):
     values = {"platform_mass": 0.7, "arm_masses": (0.4, 0.4, 0.4), "rod_masses": (0.2, 0.2, 0.2), "gravity": (0.0, 0.0, -9.81)}
     params = default.dynamic_parameters(arm_inertias=(0.004,) * 3, rod_inertias=(0.01,) * 3, **values)
-    distributed = default.dynamic_parameters(arm_inertias=(0.004,) * 3, rod_inertias=(0.01,) * 3, distribute_output=True, **values)
+    distributed = default.dynamic_parameters(
+        arm_inertias=(0.004,) * 3, rod_inertias=(0.01,) * 3, distribute_output=True, **values
+    )
     heights = np.linspace(-1.05, -0.5, 12)
     xs = np.column_stack([np.zeros((12, 2)), heights])
     # The SC motion on the centre line, then each of its samples held at rest.
@@ -391,5 +406,7 @@ def test_static_torques_on_the_centre_line_match_the_closed_form(default):
         npt.assert_allclose(expected, expected[0], rtol=1e-12)
         # Holding the weight up needs a torque against lowering the arms.
         assert np.all(expected < 0) or np.all(expected > 0)
-    print(f"\n  Delta statics on the centre line: scpm vs closed form, max relative difference {worst:.1e}; "
-          f"tau at z = -0.8 m: {closed_form_static_torques(default, np.array([0, 0, -0.8]), ik(default, np.array([0, 0, -0.8]), np.ones(3))[0], **values)} N m")
+    print(
+        f"\n  Delta statics on the centre line: scpm vs closed form, max relative difference {worst:.1e}; "
+        f"tau at z = -0.8 m: {closed_form_static_torques(default, np.array([0, 0, -0.8]), ik(default, np.array([0, 0, -0.8]), np.ones(3))[0], **values)} N m"
+    )

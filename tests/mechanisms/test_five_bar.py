@@ -121,9 +121,7 @@ def test_direct_kinematics_recovers_output(mech, rng, wm):
     b = np.stack([np_elbows(mech, th) for th in thetas])
     e = b[:, 1] - b[:, 0]
     rel = xs - b[:, 0]
-    sin_angle = (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]) / (
-        np.linalg.norm(e, axis=1) * np.linalg.norm(rel, axis=1) + 1e-300
-    )
+    sin_angle = (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]) / (np.linalg.norm(e, axis=1) * np.linalg.norm(rel, axis=1) + 1e-300)
     keep = (np.linalg.norm(e, axis=1) > 1e-2) & (np.abs(sin_angle) > 0.05)
     assert keep.sum() > 50
     err_plus = np.linalg.norm(plus - xs, axis=1)[keep]
@@ -245,7 +243,7 @@ def test_output_jacobian_matches_finite_differences_and_geometry(mech, rng):
         x = rng.uniform(-2, 2, 2)
         theta = rng.uniform(-np.pi, np.pi, 2)
         jac = np.asarray(jac_fn(jnp.asarray(x), jnp.asarray(theta)))
-        fd = central_jacobian(lambda u: f_fn(jnp.asarray(u), jnp.asarray(theta)), x)
+        fd = central_jacobian(lambda u, theta=theta: f_fn(jnp.asarray(u), jnp.asarray(theta)), x)
         assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
         # Analytically, row i of D_x f is 2 (x - B_i)^T.
         npt.assert_allclose(jac, 2.0 * (x[None, :] - np_elbows(mech, theta)), rtol=1e-13, atol=1e-13)

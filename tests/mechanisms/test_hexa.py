@@ -12,7 +12,6 @@ of the per-sample determinants; a 2001-sample run completes (see the README).
 
 from __future__ import annotations
 
-
 import jax.numpy as jnp
 import numpy as np
 import numpy.testing as npt
@@ -53,12 +52,16 @@ def asym(default):
     rng = np.random.default_rng(7)
     base = np.asarray(default.base) + rng.normal(scale=0.01, size=(6, 3)) * [1, 1, 0]
     plate = np.asarray(default.plate) + rng.normal(scale=0.005, size=(6, 3))
-    return Hexa.from_legs(base, default.axis, default.outward, plate, 0.2 + rng.uniform(-0.01, 0.01, 6), 0.45 + rng.uniform(-0.02, 0.02, 6))
+    return Hexa.from_legs(
+        base, default.axis, default.outward, plate, 0.2 + rng.uniform(-0.01, 0.01, 6), 0.45 + rng.uniform(-0.02, 0.02, 6)
+    )
 
 
 def np_elbows(mech, theta):
     w, u = np.asarray(mech.outward), np.asarray(mech.axis)
-    return np.asarray(mech.base) + np.asarray(mech.l)[:, None] * (np.cos(theta)[:, None] * w - np.sin(theta)[:, None] * np.cross(w, u))
+    return np.asarray(mech.base) + np.asarray(mech.l)[:, None] * (
+        np.cos(theta)[:, None] * w - np.sin(theta)[:, None] * np.cross(w, u)
+    )
 
 
 def np_platform(mech, x):
@@ -92,9 +95,13 @@ def test_inverse_kinematics_and_working_modes(default, asym, rng, wm):
         xs = random_poses(rng, 40)
         thetas = np.asarray(batched_ik(mech, jnp.asarray(xs), jnp.asarray(np.broadcast_to(wm, (40, 6)))))
         assert np.max(np.abs(np.asarray(batched_constraint(mech, jnp.asarray(xs), jnp.asarray(thetas))))) < 1e-12
-        npt.assert_array_equal(np.asarray(batched_working_mode(mech, jnp.asarray(xs), jnp.asarray(thetas))), np.broadcast_to(wm, (40, 6)))
+        npt.assert_array_equal(
+            np.asarray(batched_working_mode(mech, jnp.asarray(xs), jnp.asarray(thetas))), np.broadcast_to(wm, (40, 6))
+        )
         for x, theta in zip(xs, thetas):
-            npt.assert_allclose(np.linalg.norm(np_platform(mech, x) - np_elbows(mech, theta), axis=1), np.asarray(mech.m), atol=1e-12)
+            npt.assert_allclose(
+                np.linalg.norm(np_platform(mech, x) - np_elbows(mech, theta), axis=1), np.asarray(mech.m), atol=1e-12
+            )
 
 
 def test_passive_joints_sub_chains_and_direct_kinematics(default, asym, rng):
@@ -170,8 +177,10 @@ def test_rotation_about_the_vertical_meets_a_dk_singularity(default, rotation_ru
     assert abs(event.dk_measure) < 1e-12
     judged = with_dynamics(result, default, default.dynamic_parameters(), ROTATION, SPEED)
     verdict = [e for e in judged.events if e.source in ("dk", "dk+ik")][0].dynamics
-    print(f"\n  HEXA rotation about z: {event.kind.value} at t = {event.t:.6f} s, s = {event.s:.6f} rad; "
-          f"det order {verdict['det_order']}, exponent {verdict['blowup_exponent']}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}")
+    print(
+        f"\n  HEXA rotation about z: {event.kind.value} at t = {event.t:.6f} s, s = {event.s:.6f} rad; "
+        f"det order {verdict['det_order']}, exponent {verdict['blowup_exponent']}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}"
+    )
     assert verdict["torque_verdict"] == "torque_infeasible"
     assert np.all(np.isfinite(judged["tau"]))
     # The kernel of D_x f: a twist about the vertical (with a little heave).
@@ -203,8 +212,12 @@ def model(asym):
     q0 = start_state(asym, TILTED, 0.0, working_mode=[1] * 6)
     q = np.asarray(scpm.sc.integrator.integrate(asym, TILTED, SPEED, jnp.asarray(q0), jnp.asarray(0.01), n_steps=200)[0])
     params = asym.dynamic_parameters(
-        platform_mass=1.4, platform_inertia=(0.005, 0.006, 0.009), arm_masses=(0.3, 0.25, 0.35, 0.3, 0.28, 0.32),
-        rod_masses=(0.1, 0.12, 0.08, 0.1, 0.11, 0.09), gravity=(0.2, 0.1, -9.81), distribute_output=False,
+        platform_mass=1.4,
+        platform_inertia=(0.005, 0.006, 0.009),
+        arm_masses=(0.3, 0.25, 0.35, 0.3, 0.28, 0.32),
+        rod_masses=(0.1, 0.12, 0.08, 0.1, 0.11, 0.09),
+        gravity=(0.2, 0.1, -9.81),
+        distribute_output=False,
     )
     return asym, TILTED, params, q
 

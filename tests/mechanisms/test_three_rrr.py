@@ -10,6 +10,7 @@ Run with ``-s`` to see the events found on the Figure 8 path.
 from __future__ import annotations
 
 import itertools
+import tomllib
 from functools import partial
 
 import jax
@@ -17,7 +18,6 @@ import jax.numpy as jnp
 import numpy as np
 import numpy.testing as npt
 import pytest
-import tomllib
 from generic import batched_chains, batched_constraint, batched_ik, batched_reach, batched_working_mode
 
 import scpm
@@ -206,9 +206,9 @@ def test_sub_chain_closure_first_row_is_constraint_row(mech, rng):
     phis = rng.uniform(-np.pi, np.pi, (40, 3, 3))
     phis[:, :, 0] = thetas
     f = np.asarray(batched_constraint(mech, jnp.asarray(xs), jnp.asarray(thetas)))
-    rows = jax.jit(jax.vmap(lambda mech, x, p: jnp.stack([mech.sub_chain_closure(i, x, p[i]) for i in range(3)]), in_axes=(None, 0, 0)))(
-        mech, jnp.asarray(xs), jnp.asarray(phis)
-    )
+    rows = jax.jit(
+        jax.vmap(lambda mech, x, p: jnp.stack([mech.sub_chain_closure(i, x, p[i]) for i in range(3)]), in_axes=(None, 0, 0))
+    )(mech, jnp.asarray(xs), jnp.asarray(phis))
     rows = np.asarray(rows)
     npt.assert_allclose(rows[:, :, 0], f, rtol=1e-13, atol=1e-14)
     assert np.max(np.abs(rows[:, :, 1:])) > 0.1, "off the closure the passive rows do not vanish"
@@ -399,7 +399,9 @@ def test_output_jacobian_matches_finite_differences_and_geometry(mech, rng):
         x = np.concatenate([rng.uniform(-1, 1, 2), rng.uniform(-np.pi, np.pi, 1)])
         theta = rng.uniform(-np.pi, np.pi, 3)
         jac = np.asarray(_OUT_JAC(mech, jnp.asarray(x), jnp.asarray(theta)))
-        fd = central_jacobian(lambda u: batched_constraint(mech, jnp.asarray(u)[None], jnp.asarray(theta)[None])[0], x)
+        fd = central_jacobian(
+            lambda u, theta=theta: batched_constraint(mech, jnp.asarray(u)[None], jnp.asarray(theta)[None])[0], x
+        )
         assert np.linalg.norm(jac - fd) <= 1e-7 * np.linalg.norm(jac)
         # Analytically, row i of D_x f is 2 [rod_i, (R(phi + pi/2) p_i) . rod_i], rod_i = P_i - B_i.
         rod = np_platform(mech, x) - np_elbows(mech, theta)
@@ -433,7 +435,7 @@ def fig8(paper):
 
 def test_fig8_motion_crosses_one_dk_singularity_in_dual_self_motion(paper, fig8):
     result = fig8
-    print("\n3-RRR, Figure 8 path: phi = %.6f + s, centre at the origin, working modes +1, b = 1" % PHI0)
+    print(f"\n3-RRR, Figure 8 path: phi = {PHI0:.6f} + s, centre at the origin, working modes +1, b = 1")
     for e in result.events:
         print(
             f"  {e.kind.value:20s} source={e.source:5s} {e.contact:9s} t={e.t:.9f} s  x={np.array2string(e.x, precision=9)}"

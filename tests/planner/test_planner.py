@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tomllib
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,8 +21,6 @@ from scpm.planner.consistency import torque_parts_batch
 from scpm.planner.plan import Limits, _law_rates, _stack, plan_scenario, plan_time_law
 from scpm.planner.timelaw import hermite, smoothstep
 from scpm.planner.verify import forward_check, replay_check
-
-import tomllib
 
 
 @pytest.fixture(scope="module")
@@ -166,7 +165,15 @@ def test_fig8_planned_within_limits_and_forward_dynamics_reproduces_it(fig8):
 def test_fig8_open_loop_replay_stays_on_the_plan(fig8):
     scenario, result = fig8
     (fine,) = result.fine
-    replayed = replay_check(scenario.mechanism, scenario.dynamics, scenario.path, result.law, result.planned, fine["crossing_planned"], half_width=0.02)
+    replayed = replay_check(
+        scenario.mechanism,
+        scenario.dynamics,
+        scenario.path,
+        result.law,
+        result.planned,
+        fine["crossing_planned"],
+        half_width=0.02,
+    )
     print(f"\nfig8 replay: max joint deviation {replayed['deviation'].max():.2e} rad, closure {replayed['closure'].max():.1e}")
     assert replayed["t"][0] < fine["crossing_planned"] < replayed["t"][-1]
     assert replayed["deviation"].max() <= 1e-6

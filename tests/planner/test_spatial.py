@@ -67,7 +67,9 @@ def test_delta_crossing_is_a_dk_singularity_with_infeasible_natural_torque(delta
     user = result.user
     k = int(np.searchsorted(user.t, event.t))
     away = [abs(np.linalg.det(_forearm_directions(scenario.mechanism, user["x"][j], user["theta_a"][j]))) for j in (k - 3, k + 3)]
-    print(f"\nDelta DK crossing at t = {event.t:.4f} s, x = {np.round(event.x, 4)}: det of the forearm directions {coplanar:.1e} (3 samples away: {min(away):.2e})")
+    print(
+        f"\nDelta DK crossing at t = {event.t:.4f} s, x = {np.round(event.x, 4)}: det of the forearm directions {coplanar:.1e} (3 samples away: {min(away):.2e})"
+    )
     assert coplanar < 1e-10
     assert min(away) > 1e-3
     # the sign change is in the trajectory's own determinant too (a crossing, not a touching)
@@ -82,7 +84,9 @@ def _torque_peaks(name, scenario, result):
     natural = np.max(np.abs(fine["tau_user"]))
     planned_fine = np.max(np.abs(fine["tau_planned"]))
     planned_all = np.max(np.abs(result.planned["tau"]))
-    print(f"\n{name}: natural peak {natural:.3g} N m, planned {planned_fine:.3g} N m on the 1e-4 s grid (+-0.05 s), {planned_all:.3g} N m on the samples; limit {limit.max():g} N m")
+    print(
+        f"\n{name}: natural peak {natural:.3g} N m, planned {planned_fine:.3g} N m on the 1e-4 s grid (+-0.05 s), {planned_all:.3g} N m on the samples; limit {limit.max():g} N m"
+    )
     return fine, limit, natural
 
 
@@ -130,7 +134,9 @@ def test_output_point_of_a_pose_is_its_position():
     """replay_check's deviation for the HEXA's flat pose [p, R]: the platform position, not R's entries."""
     mech = Hexa.create()
     rotation = rotation_about([0.0, 0.0, 1.0], 0.3)
-    poses = np.stack([np.asarray(pose_vector(np.array([0.01, -0.02, -0.45]), rotation)), np.asarray(pose_vector(np.zeros(3), np.eye(3)))])
+    poses = np.stack(
+        [np.asarray(pose_vector(np.array([0.01, -0.02, -0.45]), rotation)), np.asarray(pose_vector(np.zeros(3), np.eye(3)))]
+    )
     np.testing.assert_allclose(_output_point(mech, poses), [[0.01, -0.02, -0.45], [0.0, 0.0, 0.0]], atol=1e-15)
     # and the chart's retraction moves the position by xi[:3], turning R by exp(hat(xi[3:]))
     moved = np.asarray(mech.retract(poses[0], np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.2])))
@@ -172,7 +178,9 @@ def test_hexa_crossing_is_a_dk_singularity_with_infeasible_natural_torque(hexa_p
     at_event = abs(_rod_line_determinant(mech, event.x, event.theta_a))
     k = int(np.searchsorted(user.t, event.t))
     away = [abs(_rod_line_determinant(mech, user["x"][j], user["theta_a"][j])) for j in (k - 3, k + 3)]
-    print(f"\nHEXA DK crossing at t = {event.t:.4f} s, s = {event.s:.4f}: det of the rod lines {at_event:.1e} (3 samples away: {min(away):.2e})")
+    print(
+        f"\nHEXA DK crossing at t = {event.t:.4f} s, s = {event.s:.4f}: det of the rod lines {at_event:.1e} (3 samples away: {min(away):.2e})"
+    )
     assert at_event < 1e-6 * min(away)
     assert np.sign(user["det_dk"][k - 1]) != np.sign(user["det_dk"][k + 1])
 

@@ -161,7 +161,9 @@ class Lifted:
 
 def test_three_dimensional_polylines_draw_in_a_3d_box(run, tmp_path):
     scenario, result = run
-    file = animate(result, Lifted(scenario.mechanism), scenario.path, tmp_path / "spatial.gif", max_frames=4, dpi=40, progress=False)
+    file = animate(
+        result, Lifted(scenario.mechanism), scenario.path, tmp_path / "spatial.gif", max_frames=4, dpi=40, progress=False
+    )
     frames = frames_of(file)
     assert len(frames) == 4
     assert frames[0].shape[1] == 2 * round(6.4 * 40 / 2)
@@ -176,8 +178,8 @@ def test_bad_output_names_are_refused_before_anything_runs(tmp_path, monkeypatch
     monkeypatch.setattr(shutil, "which", lambda name: None)
     with pytest.raises(AnimationError, match="--out: MP4 needs ffmpeg"):
         check_output(tmp_path / "a.mp4")
-    from scpm.commands import animate as command
     from scpm.cli import build_parser
+    from scpm.commands import animate as command
 
     for out in ("a.mp4", "a.webm"):
         args = build_parser().parse_args(["animate", str(tmp_path / "missing.toml"), "--out", str(tmp_path / out)])

@@ -98,7 +98,9 @@ def test_cli_rejects_unknown_example(tmp_path):
 
 
 def test_cli_writes_figure_report_and_trajectory(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "scpm", "reproduce", "fig8", "--out", str(tmp_path)], capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "scpm", "reproduce", "fig8", "--out", str(tmp_path)], capture_output=True, text=True
+    )
     assert proc.returncode == 0, proc.stderr
     folder = tmp_path / "fig8"
     for name in ("fig8.png", "REPORT.md", "trajectory.npz", "trajectory.csv", "events.json"):

@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 import scpm
-from scpm.io.scenario import bundled_scenario
-from scpm.io.scenario import load_scenario, run_scenario, start_state
+from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario, start_state
 from scpm.sc.events import DenseOutput
 
 BOUNDARY = np.sqrt(3.0) - 1.0

@@ -42,9 +42,7 @@ def q0(five_bar, line_path):
 
 
 def run(mech, path, law, q0, step, n_steps, correction_iterations):
-    return integrate(
-        mech, path, law, q0, jnp.asarray(step), n_steps=n_steps, correction_iterations=correction_iterations
-    )
+    return integrate(mech, path, law, q0, jnp.asarray(step), n_steps=n_steps, correction_iterations=correction_iterations)
 
 
 # -- closure drift ------------------------------------------------------------------
@@ -155,9 +153,7 @@ def test_sample_derivatives_natural_motion(five_bar, line_path, q0):
 def test_sample_derivatives_speed_law_on_circle(five_bar_asym):
     """The same identities with a state-dependent b and a curved path (g'' != 0)."""
     params = {"c": jnp.array([0.1, 1.0]), "r": jnp.asarray(0.4)}
-    path = CustomPath(
-        params=params, fn=lambda s, p: p["c"] + p["r"] * jnp.stack([jnp.cos(s / p["r"]), jnp.sin(s / p["r"])])
-    )
+    path = CustomPath(params=params, fn=lambda s, p: p["c"] + p["r"] * jnp.stack([jnp.cos(s / p["r"]), jnp.sin(s / p["r"])]))
     q0 = start_state(five_bar_asym, path, s0=0.0)
     assert max_residual(five_bar_asym, path, q0[None]) < 1e-14
     law = SpeedLaw.create(0.2, 0.8)

@@ -43,7 +43,10 @@ def test_grid_values_match_single_states(five_bar_map, rng):
             d_x_f = np.asarray(jax.jacfwd(mech.constraint)(jnp.asarray(x), jnp.asarray(theta)))
             # D_theta f by central differences: an independent route to det D_theta f.
             h = 1e-6
-            f = lambda th: np.asarray(mech.constraint(jnp.asarray(x), jnp.asarray(th)))
+
+            def f(th, x=x):
+                return np.asarray(mech.constraint(jnp.asarray(x), jnp.asarray(th)))
+
             d_theta = [(f(theta + h * e) - f(theta - h * e))[i] / (2 * h) for i, e in enumerate(np.eye(2))]
             assert smap["det_dk"][j, rows[k], cols[k]] == pytest.approx(np.linalg.det(d_x_f), abs=1e-12)
             assert smap["det_ik"][j, rows[k], cols[k]] == pytest.approx(np.prod(d_theta), rel=1e-6, abs=1e-8)

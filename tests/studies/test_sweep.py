@@ -50,10 +50,11 @@ high = 1.2
 
 @pytest.fixture(scope="module")
 def cache_dir():
-    folder = os.environ.get("SCPM_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "scpm")
+    folder = os.environ["SCPM_CACHE_DIR"]  # this test run's (conftest.py)
+    previous = _cache._folder
     _cache.enable(folder)
     yield folder
-    _cache._folder = None
+    _cache._folder = previous
     jax.config.update("jax_compilation_cache_dir", None)
 
 
@@ -80,11 +81,30 @@ def test_sweep_file_errors_name_the_field(tmp_path):
         parse_sweep({**base, "parameter": [{"key": "start.s", "range": [0, 1]}]}, folder=tmp_path)
     with pytest.raises(ScenarioError, match=r"^sweep\.scenario: "):
         parse_sweep({"sweep": {"scenario": "nowhere.toml"}, "parameter": [{"key": "start.s", "values": [0]}]}, folder=tmp_path)
-    sweep = parse_sweep({**base, "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
-                         "parameter": [{"key": "start.s", "values": [0.0, 0.1]}, {"key": "motion.b", "random": "uniform", "low": 1, "high": 2}]})
+    sweep = parse_sweep(
+        {
+            **base,
+            "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
+            "parameter": [
+                {"key": "start.s", "values": [0.0, 0.1]},
+                {"key": "motion.b", "random": "uniform", "low": 1, "high": 2},
+            ],
+        }
+    )
     assert len(sweep.runs) == 4 and len({r["motion.b"] for r in sweep.runs}) == 4
-    assert sweep.runs == parse_sweep({**base, "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
-                                      "parameter": [{"key": "start.s", "values": [0.0, 0.1]}, {"key": "motion.b", "random": "uniform", "low": 1, "high": 2}]}).runs
+    assert (
+        sweep.runs
+        == parse_sweep(
+            {
+                **base,
+                "sweep": {"scenario": "demo", "seed": 3, "samples": 2},
+                "parameter": [
+                    {"key": "start.s", "values": [0.0, 0.1]},
+                    {"key": "motion.b", "random": "uniform", "low": 1, "high": 2},
+                ],
+            }
+        ).runs
+    )
 
 
 def test_failed_runs_are_rows_with_their_error(reference):
@@ -136,8 +156,9 @@ def test_batched_rows_match_the_single_run_pipeline(reference):
 @pytest.fixture
 def cluster():
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, worker_dashboard_address=None) as local:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, worker_dashboard_address=None
+    ) as local:
         yield local
 
 
@@ -161,7 +182,9 @@ def test_sweep_completes_when_a_worker_dies(reference, cluster, tmp_path):
     with Client(cluster.scheduler_address) as client:
         pids = client.run(os.getpid)
     outcome = {}
-    worker = threading.Thread(target=lambda: outcome.update(result=run_sweep(sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False)))
+    worker = threading.Thread(
+        target=lambda: outcome.update(result=run_sweep(sweep, tmp_path, scheduler=cluster.scheduler_address, progress=False))
+    )
     worker.start()
     deadline = time.monotonic() + 240
     while not list((tmp_path / "chunks").glob("*.json")) and time.monotonic() < deadline and worker.is_alive():

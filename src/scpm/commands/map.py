@@ -20,7 +20,9 @@ def add_parser(commands) -> None:
     cmd.add_argument("--resolution", type=int, default=400, help="grid points per axis (default 400)")
     cmd.add_argument("--extent", type=float, nargs=4, metavar=("XMIN", "XMAX", "YMIN", "YMAX"), help="grid window [m]")
     cmd.add_argument("--phi", type=float, help="3-RRR: plate angle of the slice [rad] (default: the scenario's start)")
-    cmd.add_argument("--volume", type=int, metavar="N", help="3-RRR: also map N plate angles in [-pi, pi) (the (x, y, phi) volume)")
+    cmd.add_argument(
+        "--volume", type=int, metavar="N", help="3-RRR: also map N plate angles in [-pi, pi) (the (x, y, phi) volume)"
+    )
     cmd.add_argument("--trajectory", action="store_true", help="overlay the scenario's SC trajectory and events")
     cmd.set_defaults(run=run)
 

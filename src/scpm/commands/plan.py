@@ -62,7 +62,9 @@ def run(args) -> int:
     doc["checks"] = checks
     files["plan.json"] = args.out / "plan.json"
     _atomic_write(files["plan.json"], lambda tmp: tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8"))
-    files["plan.png"] = planning_figure(result, scenario.torque_limits, args.out / "plan.png", title=f"{scenario.name}: planned time law")
+    files["plan.png"] = planning_figure(
+        result, scenario.torque_limits, args.out / "plan.png", title=f"{scenario.name}: planned time law"
+    )
     print(format_events(planned))
     print()
     print(result.reason)

@@ -39,7 +39,9 @@ def run(args) -> int:
         claims = reproduce_one(name, args.out / name, gif=args.gif)
         held = sum(c.holds for c in claims)
         summary.append((name, held, len(claims)))
-        print(f"{name}: {held} of {len(claims)} claims hold ({time.perf_counter() - started:.1f} s) -> {args.out / name / 'REPORT.md'}")
+        print(
+            f"{name}: {held} of {len(claims)} claims hold ({time.perf_counter() - started:.1f} s) -> {args.out / name / 'REPORT.md'}"
+        )
         for claim in claims:
             print(f"  [{'holds' if claim.holds else 'NO   '}] {claim.key}")
     if len(names) > 1:

@@ -24,8 +24,8 @@ from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.parameters import DynamicParameters
-from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
+from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.integrator import SimulationResult, velocity
@@ -184,7 +184,9 @@ def _expansions(mech, path, law, q):
     return jax.vmap(partial(expansion_states, mech, path, law))(q)
 
 
-def torque_verdicts(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult) -> list[dict | None]:
+def torque_verdicts(
+    mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult
+) -> list[dict | None]:
     """For each event of ``result``: a torque verdict if it is a DK singularity, else None.
 
     Each verdict holds ``consistency_residual`` = t^T (d_x - h) at the event,

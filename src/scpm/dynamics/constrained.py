@@ -44,7 +44,9 @@ def constrained_dynamics(
 
     def energy(z, dz):
         (phis, xz), (dphis, dxz) = split(z), split(dz)
-        parts = [chain_energy(mech, own, i, phis[i], dphis[i]) for i in range(n)] + [output_energy_in_chart(mech, own, x, xz, dxz)]
+        parts = [chain_energy(mech, own, i, phis[i], dphis[i]) for i in range(n)] + [
+            output_energy_in_chart(mech, own, x, xz, dxz)
+        ]
         return sum(p[0] for p in parts), sum(p[1] for p in parts)
 
     def constraints(z):

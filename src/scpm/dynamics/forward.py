@@ -52,7 +52,9 @@ def closures(mech: Mechanism, x_ref: Array, z: Array) -> Array:
     return jnp.concatenate([mech.sub_chain_closure(i, x, phis[i]) for i in range(mech.n)])
 
 
-def forward_dynamics(mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, dz: Array, tau: Array) -> dict[str, Array]:
+def forward_dynamics(
+    mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, dz: Array, tau: Array
+) -> dict[str, Array]:
     """Accelerations of the closed loop under actuator torques tau, at one state.
 
     Parameters
@@ -93,13 +95,17 @@ def forward_dynamics(mech: Mechanism, params: DynamicParameters, x_ref: Array, z
 
 
 @cached_jit
-def forward_dynamics_batch(mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, dz: Array, tau: Array) -> dict[str, Array]:
+def forward_dynamics_batch(
+    mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, dz: Array, tau: Array
+) -> dict[str, Array]:
     """:func:`forward_dynamics` at every row of x_ref (N, n), z, dz (N, n + n k) and tau (N, n)."""
     return jax.vmap(partial(forward_dynamics, mech, params))(x_ref, z, dz, tau)
 
 
 @cached_jit
-def replay(mech: Mechanism, params: DynamicParameters, x_ref: Array, z0: Array, dz0: Array, tau: Array, step: Array) -> tuple[Array, Array]:
+def replay(
+    mech: Mechanism, params: DynamicParameters, x_ref: Array, z0: Array, dz0: Array, tau: Array, step: Array
+) -> tuple[Array, Array]:
     """Open-loop RK4 integration of the forward dynamics under a torque schedule, compiled.
 
     No constraint stabilisation (no Baumgarte terms, no projection): the KKT system

@@ -32,7 +32,13 @@ from jax import Array
 
 from scpm._linalg import det_small, solve_small, symmetric_eigen
 from scpm.dynamics.kinematics import closure_partition
-from scpm.dynamics.lagrangian import chain_energy, chain_generalized_forces, generalized_forces, output_energy, output_energy_in_chart
+from scpm.dynamics.lagrangian import (
+    chain_energy,
+    chain_generalized_forces,
+    generalized_forces,
+    output_energy,
+    output_energy_in_chart,
+)
 from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
 

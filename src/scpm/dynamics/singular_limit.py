@@ -179,9 +179,7 @@ def _cramer_numerator(d_x_f: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     n = d_x_f.shape[-1]
     transposed = np.swapaxes(d_x_f, -1, -2)
     columns = np.arange(n)
-    return np.stack(
-        [np.linalg.det(np.where(columns == i, rhs[..., :, None], transposed)) for i in range(n)], axis=-1
-    )
+    return np.stack([np.linalg.det(np.where(columns == i, rhs[..., :, None], transposed)) for i in range(n)], axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -253,7 +251,9 @@ def _limit_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray
     return d, p, float(leading / abs(d_exp.coefficients[d, 0]) * scale)
 
 
-def singular_limit(t_event: float, offsets: np.ndarray, d_x_f: np.ndarray, rhs: np.ndarray, d_theta_f: np.ndarray) -> SingularLimit:
+def singular_limit(
+    t_event: float, offsets: np.ndarray, d_x_f: np.ndarray, rhs: np.ndarray, d_theta_f: np.ndarray
+) -> SingularLimit:
     """The torque's limit at one DK event from the dynamics on its expansion states.
 
     Parameters
@@ -278,9 +278,7 @@ def singular_limit(t_event: float, offsets: np.ndarray, d_x_f: np.ndarray, rhs: 
     d, p, coefficient = first
     if any(isinstance(r, str) or r[:2] != (d, p) for r in results[1:]):
         seen = "; ".join(r if isinstance(r, str) else f"det order {r[0]}, numerator order {r[1]}" for r in results)
-        return SingularLimit(
-            TorqueVerdict.UNDETERMINED, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})"
-        )
+        return SingularLimit(TorqueVerdict.UNDETERMINED, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
     if p is None:
         return SingularLimit(TorqueVerdict.CONSISTENT, d, None, 0, 0.0, t_event + centre)
     return SingularLimit(TorqueVerdict.INFEASIBLE, d, p, d - p, coefficient, t_event + centre)

@@ -77,7 +77,9 @@ def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str
         for name, values in arrays.items():
             values = values.reshape(len(result.t), -1)
             columns.append(values)
-            header += [name] if values.shape[1] == 1 and arrays[name].ndim == 1 else [f"{name}_{i}" for i in range(values.shape[1])]
+            header += (
+                [name] if values.shape[1] == 1 and arrays[name].ndim == 1 else [f"{name}_{i}" for i in range(values.shape[1])]
+            )
         table = np.hstack([c.astype(float) for c in columns])
         np.savetxt(tmp, table, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
 

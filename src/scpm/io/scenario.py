@@ -309,7 +309,9 @@ def start_state(mechanism: Mechanism, path: Path, s: float, *, theta_a=None, wor
     are then replaced by that solution so that h(q0) = 0 to round-off.
     """
     n = mechanism.n
-    x, margin, branch_plus, branch_minus = (np.asarray(v) for v in inverse_kinematics_branches(mechanism, path, device_array(float(s))))
+    x, margin, branch_plus, branch_minus = (
+        np.asarray(v) for v in inverse_kinematics_branches(mechanism, path, device_array(float(s)))
+    )
     for leg in np.nonzero(~(margin >= 0))[0]:
         raise ScenarioError(
             f"start.s: output point x = {x.round(6).tolist()} is out of reach of sub-chain {leg + 1}: "

@@ -88,7 +88,11 @@ class ArmRodLegs:
         plate = check_masses("dynamics.platform_mass", platform_mass)
         if plate.shape != ():
             raise ValueError(f"dynamics.platform_mass: expected one number, got shape {plate.shape}")
-        plate_i = np.zeros((3, 3)) if platform_inertia is None else np.diag(check_masses("dynamics.platform_inertia", platform_inertia, 3))
+        plate_i = (
+            np.zeros((3, 3))
+            if platform_inertia is None
+            else np.diag(check_masses("dynamics.platform_inertia", platform_inertia, 3))
+        )
         g = np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ValueError(f"dynamics.gravity: expected 3 finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")

@@ -56,7 +56,7 @@ class Mechanism(abc.ABC):
 
     @classmethod
     @abc.abstractmethod
-    def create(cls, **parameters) -> "Mechanism":
+    def create(cls, **parameters) -> Mechanism:
         """Build a validated mechanism from plain numbers (SI units)."""
 
     @abc.abstractmethod

@@ -89,10 +89,6 @@ def direction_angles(d_arm: Array) -> tuple[Array, Array]:
     return psi_1, psi_2
 
 
-
-
-
-
 @pytree_dataclass
 class Delta(ArmRodLegs, Mechanism):
     """Delta robot with three revolute actuators and a translating platform, x = (x, y, z) [m].
@@ -126,7 +122,7 @@ class Delta(ArmRodLegs, Mechanism):
     parameter_names: ClassVar[tuple[str, ...]] = ("base_radius", "platform_radius", "l", "m")
 
     @classmethod
-    def create(cls, base_radius=0.2, platform_radius=0.05, l=(0.35, 0.35, 0.35), m=(0.8, 0.8, 0.8)) -> "Delta":
+    def create(cls, base_radius=0.2, platform_radius=0.05, l=(0.35, 0.35, 0.35), m=(0.8, 0.8, 0.8)) -> Delta:
         """The symmetric Delta: legs at 0, 120, 240 degrees.
 
         Parameters
@@ -140,7 +136,7 @@ class Delta(ArmRodLegs, Mechanism):
         return cls.from_legs(LEG_ANGLES, [r_b] * 3, [r_p] * 3, l, m)
 
     @classmethod
-    def from_legs(cls, angle, base_radius, platform_radius, l, m) -> "Delta":
+    def from_legs(cls, angle, base_radius, platform_radius, l, m) -> Delta:
         """Any leg layout: per-leg angle [rad] and radii, arm and forearm lengths [m], each (3,)."""
         ang = np.asarray(angle, dtype=float)
         if ang.shape != (3,) or not np.all(np.isfinite(ang)):
@@ -286,7 +282,11 @@ class Delta(ArmRodLegs, Mechanism):
         half = 0.4 * r_p[:, None] * axes  # half-width of each parallelogram, for the drawing only
         for i in range(3):
             lines.append(np.stack([base[i], elbows[i]]))
-            lines.append(np.stack([elbows[i] - half[i], elbows[i] + half[i], platform[i] + half[i], platform[i] - half[i], elbows[i] - half[i]]))
+            lines.append(
+                np.stack(
+                    [elbows[i] - half[i], elbows[i] + half[i], platform[i] + half[i], platform[i] - half[i], elbows[i] - half[i]]
+                )
+            )
         return lines
 
 

@@ -60,7 +60,7 @@ class FiveBar(Mechanism):
     parameter_names: ClassVar[tuple[str, ...]] = ("a", "l", "m")
 
     @classmethod
-    def create(cls, a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0)) -> "FiveBar":
+    def create(cls, a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0)) -> FiveBar:
         """Build a validated five-bar from three pairs of lengths [m]."""
         mech = cls(
             a=device_array(a, dtype=float),
@@ -219,7 +219,9 @@ class FiveBar(Mechanism):
         chains = ChainBodies(
             mass=device_array(np.stack([elbow, arm, rod], axis=1)),
             offset=device_array(
-                np.stack([np.stack([l, zero], axis=1), np.stack([0.5 * l, zero], axis=1), np.stack([0.5 * m, zero], axis=1)], axis=1)
+                np.stack(
+                    [np.stack([l, zero], axis=1), np.stack([0.5 * l, zero], axis=1), np.stack([0.5 * m, zero], axis=1)], axis=1
+                )
             ),
             inertia=device_array(np.stack([zero, arm_i, rod_i], axis=1)),
             link=(0, 0, 1),

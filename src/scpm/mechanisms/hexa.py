@@ -109,10 +109,6 @@ def _check_vectors(name: str, values, unit: bool = False) -> np.ndarray:
     return arr
 
 
-
-
-
-
 def _xyz_angles(q: Array) -> tuple[Array, Array, Array]:
     """(a, b, c) with R_x(a) R_y(b) R_z(c) = q, shape (..., 3, 3)."""
     b = jnp.arctan2(q[..., 0, 2], jnp.sqrt(q[..., 0, 0] ** 2 + q[..., 0, 1] ** 2))
@@ -171,7 +167,7 @@ class Hexa(ArmRodLegs, Mechanism):
         platform_spacing=0.03,
         l=(0.2,) * 6,
         m=(0.45,) * 6,
-    ) -> "Hexa":
+    ) -> Hexa:
         """The symmetric HEXA of :func:`hexa_layout` [m]; see the module docstring."""
         values = {
             name: positive_scalar(name, value)
@@ -185,7 +181,7 @@ class Hexa(ArmRodLegs, Mechanism):
         return cls.from_legs(*hexa_layout(**values), l, m)
 
     @classmethod
-    def from_legs(cls, base, axis, outward, plate, l, m) -> "Hexa":
+    def from_legs(cls, base, axis, outward, plate, l, m) -> Hexa:
         """Any R-U-S geometry: A_i, u_i, w_i (base frame), c_i (platform frame), each (6, 3); l, m (6,) [m]."""
         base, plate = _check_vectors("base", base), _check_vectors("plate", plate)
         axis, outward = _check_vectors("axis", axis, unit=True), _check_vectors("outward", outward, unit=True)
@@ -204,7 +200,7 @@ class Hexa(ArmRodLegs, Mechanism):
         )
         return mech._with_sphere_offset()
 
-    def _with_sphere_offset(self) -> "Hexa":
+    def _with_sphere_offset(self) -> Hexa:
         """S_i = R_rod,i^T at the reference pose, so that the spherical joints read 0 there."""
         margin, offsets = _reference_rods(self)
         if not np.all(np.asarray(margin) > 0):
@@ -287,7 +283,9 @@ class Hexa(ArmRodLegs, Mechanism):
         _, r = pose_parts(x)
         rod = self.platform_points(x)[i] - origins[1]
         mismatch = vee(rotations[5].T @ r)
-        return jnp.concatenate([jnp.stack([jnp.sum(rod**2) - self.m[i] ** 2, rotations[2][:, 1] @ rod, rotations[2][:, 2] @ rod]), mismatch])
+        return jnp.concatenate(
+            [jnp.stack([jnp.sum(rod**2) - self.m[i] ** 2, rotations[2][:, 1] @ rod, rotations[2][:, 2] @ rod]), mismatch]
+        )
 
     def sub_chain_output(self, i: int, phi_i: Array) -> Array:
         """Platform pose through leg i: R = R_last, p = B_i + m_i R_rod e_x - R c_i; shape (12,)."""

@@ -126,7 +126,7 @@ class ThreeRRR(Mechanism):
     parameter_names: ClassVar[tuple[str, ...]] = ("base_side", "plate_side", "l", "m")
 
     @classmethod
-    def create(cls, base_side=2.0, plate_side=1.0, l=(0.7, 0.7, 0.7), m=(0.7, 0.7, 0.7)) -> "ThreeRRR":
+    def create(cls, base_side=2.0, plate_side=1.0, l=(0.7, 0.7, 0.7), m=(0.7, 0.7, 0.7)) -> ThreeRRR:
         """Equilateral fixed and mobile plates (vertices as in the module docstring).
 
         Parameters
@@ -140,7 +140,7 @@ class ThreeRRR(Mechanism):
         return cls.from_points(equilateral_triangle(base_side), equilateral_triangle(plate_side), l, m)
 
     @classmethod
-    def from_points(cls, base, plate, l, m) -> "ThreeRRR":
+    def from_points(cls, base, plate, l, m) -> ThreeRRR:
         """Any geometry: A_i (3, 2) fixed frame, p_i (3, 2) mobile frame, l and m (3,) [m]."""
         # Validate the NumPy values before building arrays, so bad input never reaches jnp.
         _check_points("base", base)
@@ -303,7 +303,9 @@ class ThreeRRR(Mechanism):
         l, m, zero = np.asarray(self.l), np.asarray(self.m), np.zeros(3)
         chains = ChainBodies(
             mass=device_array(np.stack([arm, rod], axis=1)),
-            offset=device_array(np.stack([np.stack([position * l, zero], axis=1), np.stack([position * m, zero], axis=1)], axis=1)),
+            offset=device_array(
+                np.stack([np.stack([position * l, zero], axis=1), np.stack([position * m, zero], axis=1)], axis=1)
+            ),
             inertia=device_array(np.stack([arm_i, rod_i], axis=1)),
             link=(0, 1),
         )

@@ -49,7 +49,9 @@ def path_state(mech: Mechanism, path: Path, q: Array) -> dict[str, Array]:
     return chain_state(mech, path, NaturalMotion(b0=jnp.ones((), dtype=q.dtype)), q)
 
 
-def torque_parts(mech: Mechanism, params: DynamicParameters, path: Path, q: Array, scale: Array | None = None) -> dict[str, Array]:
+def torque_parts(
+    mech: Mechanism, params: DynamicParameters, path: Path, q: Array, scale: Array | None = None
+) -> dict[str, Array]:
     """The decomposition r = b' R1 + b^2 R2 + R0, tau = b' P1 + b^2 P2 + P0 at one state q.
 
     One reduced-dynamics evaluation, vectorised over the three rates (b, b') = (0, 0),
@@ -109,6 +111,8 @@ def torque_parts(mech: Mechanism, params: DynamicParameters, path: Path, q: Arra
 
 
 @cached_jit
-def torque_parts_batch(mech: Mechanism, params: DynamicParameters, path: Path, q: Array, scale: Array | None = None) -> dict[str, Array]:
+def torque_parts_batch(
+    mech: Mechanism, params: DynamicParameters, path: Path, q: Array, scale: Array | None = None
+) -> dict[str, Array]:
     """:func:`torque_parts` at every row of q, shape (N, n+1); arrays of leading size N (one ``scale`` for all)."""
     return jax.vmap(lambda row: torque_parts(mech, params, path, row, scale))(q)

@@ -222,7 +222,14 @@ def _trace(mech, path, q_c, sign, length, steps, correction_iterations):
     for start, end in zip((0.0,) + _ZONES[:-1], _ZONES):
         h = (end - start) * length / steps
         out, _, _ = integrate(
-            mech, path, law, q, device_array(h), n_steps=steps, correction_iterations=correction_iterations, stop_at_stationary=False
+            mech,
+            path,
+            law,
+            q,
+            device_array(h),
+            n_steps=steps,
+            correction_iterations=correction_iterations,
+            stop_at_stationary=False,
         )
         out = np.asarray(out)
         qs.append(out[1:])
@@ -520,7 +527,16 @@ def plan_time_law(
         torques and joint speeds within the limits.
     """
     user = with_dynamics(
-        simulate(mech, path, law, q0, duration=duration, step=step, correction_iterations=correction_iterations, event_options=event_options),
+        simulate(
+            mech,
+            path,
+            law,
+            q0,
+            duration=duration,
+            step=step,
+            correction_iterations=correction_iterations,
+            event_options=event_options,
+        ),
         mech,
         params,
         path,
@@ -530,7 +546,11 @@ def plan_time_law(
     sigma_user = _sigma_of_user(user)
     user_ratio = np.max(np.abs(user["tau"]) / limits.torque, axis=1)
     # An undetermined verdict is planned like an infeasible one: never crossed unplanned.
-    targets = [i for i, e in enumerate(user.events) if (e.dynamics or {}).get("torque_verdict") in ("torque_infeasible", "torque_undetermined")]
+    targets = [
+        i
+        for i, e in enumerate(user.events)
+        if (e.dynamics or {}).get("torque_verdict") in ("torque_infeasible", "torque_undetermined")
+    ]
 
     def fail(reason, windows=()):
         return PlanResult(feasible=False, reason=reason, user=user, planned=None, law=None, windows=list(windows), fine=[])
@@ -539,13 +559,19 @@ def plan_time_law(
         worst = int(np.argmax(user_ratio))
         if user_ratio[worst] <= 1.0:
             return fail("no DK singularity with infeasible torque on the motion: nothing to plan")
-        return fail(f"the user's time law needs |tau| = {user_ratio[worst]:.3g} x the limit at t = {user.t[worst]:.3f} s, away from any DK singularity")
+        return fail(
+            f"the user's time law needs |tau| = {user_ratio[worst]:.3g} x the limit at t = {user.t[worst]:.3f} s, away from any DK singularity"
+        )
 
     reports, laws, planned_ranges, extra_time = [], [], [], 0.0
     for i in targets:
         event = user.events[i]
         if event.source != "dk":
-            reports.append(WindowReport(event, False, f"t = {event.t:.4f} s: an IK singularity at the same instant; not planned", float("nan")))
+            reports.append(
+                WindowReport(
+                    event, False, f"t = {event.t:.4f} s: an IK singularity at the same instant; not planned", float("nan")
+                )
+            )
             continue
         k_event = int(np.clip(np.searchsorted(user.t, event.t), 1, len(user.t) - 1))
         sigma_event = np.interp(event.t, user.t, sigma_user)
@@ -554,11 +580,15 @@ def plan_time_law(
         after = min([t for t in times if t > event.t], default=user.t[-1])
         lengths = (sigma_event - np.interp(before, user.t, sigma_user), np.interp(after, user.t, sigma_user) - sigma_event)
         if min(lengths) <= 0.0:
-            reports.append(WindowReport(event, False, f"t = {event.t:.4f} s: the singularity is at an end of the motion", float("nan")))
+            reports.append(
+                WindowReport(event, False, f"t = {event.t:.4f} s: the singularity is at an end of the motion", float("nan"))
+            )
             continue
         sign = float(np.sign(user["b"][k_event]) or 1.0)
         try:
-            window = _Window(mech, params, path, law, event, sign, lengths, options, correction_iterations, abs(float(user["b"][k_event])))
+            window = _Window(
+                mech, params, path, law, event, sign, lengths, options, correction_iterations, abs(float(user["b"][k_event]))
+            )
         except _Unusable as exc:
             reports.append(WindowReport(event, False, f"t = {event.t:.4f} s: {exc}", float("nan")))
             continue
@@ -566,7 +596,12 @@ def plan_time_law(
         scale = np.max(np.abs([window.parts[k][window.centre] for k in ("A", "B", "C")]))
         if abs(a_centre) <= 1e-9 * max(scale, np.finfo(float).tiny):
             reports.append(
-                WindowReport(event, False, f"t = {event.t:.4f} s: t^T R1 = 0 at the crossing: the crossing speed is forced (u* = -C/B)", window.user_speed)
+                WindowReport(
+                    event,
+                    False,
+                    f"t = {event.t:.4f} s: t^T R1 = 0 at the crossing: the crossing speed is forced (u* = -C/B)",
+                    window.user_speed,
+                )
             )
             continue
 
@@ -582,7 +617,9 @@ def plan_time_law(
                 out[j] = np.max(user_ratio[keep & ~others], initial=0.0)
             return out
 
-        speeds, u_stars, peak, own, blends, best_back, best_ahead = _scan_window(window, mech, path, law, limits, options, outside)
+        speeds, u_stars, peak, own, blends, best_back, best_ahead = _scan_window(
+            window, mech, path, law, limits, options, outside
+        )
         feasible = peak <= 1.0
         sigma_range = (float(window.sigma[0]), float(window.sigma[-1]))
         if not feasible.any():
@@ -655,7 +692,10 @@ def plan_time_law(
     worst = np.max(user_ratio[~outside_all], initial=0.0)
     if worst > 1.0:
         k = int(np.argmax(np.where(outside_all, 0.0, user_ratio)))
-        return fail(f"the user's time law needs |tau| = {worst:.3g} x the limit at t = {user.t[k]:.3f} s, outside the planned windows", reports)
+        return fail(
+            f"the user's time law needs |tau| = {worst:.3g} x the limit at t = {user.t[k]:.3f} s, outside the planned windows",
+            reports,
+        )
 
     planned_law = _merge(laws)
     planned = simulate(
@@ -669,11 +709,14 @@ def plan_time_law(
         event_options=event_options,
     )
     planned = with_dynamics(planned, mech, params, path, planned_law)
-    fine = [_fine_grids(user, planned, law, planned_law, mech, params, path, r.event, options, correction_iterations) for r in reports]
+    fine = [
+        _fine_grids(user, planned, law, planned_law, mech, params, path, r.event, options, correction_iterations) for r in reports
+    ]
     ratio = np.max(np.abs(planned["tau"]) / limits.torque)
     ratio = max([ratio] + [np.max(np.abs(f["tau_planned"]) / limits.torque) for f in fine])
     if ratio > 1.0 + 1e-9:
         return fail(f"the planned law exceeds the torque limits on its own trajectory (peak |tau|/limit {ratio:.3g})", reports)
+
     def bounds(r):
         # a feasible end of the scanned range is a bound of the scan, not of the feasible set
         slow = f"{r.slowest:.3g}" if r.slowest > r.speeds[0] else f"<= {r.slowest:.3g} (scan end)"
@@ -693,11 +736,15 @@ def _fine_grids(user, planned, user_law, planned_law, mech, params, path, event,
     q_c = np.concatenate([[event.s], event.theta_a])
     distance = np.linalg.norm(planned.q - q_c, axis=1)
     k = int(np.argmin(distance))
-    matches = [e for e in planned.events if e.source in ("dk", "dk+ik") and abs(e.t - planned.t[k]) <= 2 * (planned.t[1] - planned.t[0])]
+    matches = [
+        e for e in planned.events if e.source in ("dk", "dk+ik") and abs(e.t - planned.t[k]) <= 2 * (planned.t[1] - planned.t[0])
+    ]
     t_planned = matches[0].t if matches else float(planned.t[k])
     out = {}
     for name, result, law, centre in (("user", user, user_law, event.t), ("planned", planned, planned_law, t_planned)):
-        times = centre + FINE_STEP * np.arange(-round(options.fine_half_width / FINE_STEP), round(options.fine_half_width / FINE_STEP) + 1)
+        times = centre + FINE_STEP * np.arange(
+            -round(options.fine_half_width / FINE_STEP), round(options.fine_half_width / FINE_STEP) + 1
+        )
         times = times[(times >= result.t[0]) & (times <= result.t[-1])]
         dense = DenseOutput(mech, path, law, result.t, result.q, correction_iterations, 1e-12)
         q = dense.describe(times)["q"]

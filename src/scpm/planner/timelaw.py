@@ -119,7 +119,9 @@ class PlannedLaw(TimeLaw):
             u_here = jnp.maximum(hermite(xi, u, du, coordinate), 1e-300)  # floor: finite sqrt and derivative
             return gate * rise * fall, sign * jnp.sqrt(u_here)
 
-        return jax.vmap(one)(self.center, self.direction, self.xi, self.u, self.du, self.q_nodes, self.dq_nodes, self.blend, self.sign)
+        return jax.vmap(one)(
+            self.center, self.direction, self.xi, self.u, self.du, self.q_nodes, self.dq_nodes, self.blend, self.sign
+        )
 
     def b(self, q: Array, null: Array, tangent: Array) -> Array:
         user = self.user.b(q, null, tangent)

@@ -94,7 +94,9 @@ def replay_check(mech, params, path, law, result, t_crossing: float, *, half_wid
     tau = trajectory_dynamics(mech, params, path, law, q)["tau"]
     x, z, dz, _ = (np.asarray(v) for v in _joint_states(mech, path, law, device_array(q)))
     x_ref = x[0]
-    zs, _ = replay(mech, params, device_array(x_ref), device_array(z[0]), device_array(dz[0]), device_array(tau), device_array(step))
+    zs, _ = replay(
+        mech, params, device_array(x_ref), device_array(z[0]), device_array(dz[0]), device_array(tau), device_array(step)
+    )
     zs = np.asarray(zs)
     planned = z[::2]
     x_replay = np.asarray(jax.jit(jax.vmap(partial(mech.retract, device_array(x_ref))))(device_array(zs[:, : mech.n])))

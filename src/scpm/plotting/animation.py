@@ -25,11 +25,9 @@ import shutil
 import sys
 from pathlib import Path as FilePath
 
-import matplotlib
-
-matplotlib.use("Agg")
 import jax  # noqa: E402
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np  # noqa: E402
 from matplotlib import colors as mcolors  # noqa: E402
 from matplotlib.animation import FFMpegWriter  # noqa: E402
@@ -208,9 +206,7 @@ class _GifSink:
 
     def close(self) -> None:
         duration = max(round(1000.0 / self.fps), 10)  # [ms]; GIF counts in 10 ms
-        self.frames[0].save(
-            self.file, format="GIF", save_all=True, append_images=self.frames[1:], duration=duration, loop=0
-        )
+        self.frames[0].save(self.file, format="GIF", save_all=True, append_images=self.frames[1:], duration=duration, loop=0)
 
     def abort(self) -> None:
         self.frames.clear()
@@ -330,7 +326,9 @@ def animate(
     fig, ax = _figure(dim, lo, hi, dpi)
     _plot(ax, path_points, "--", color=PATH_COLOR, lw=1, label="path x = g(s)")
     for j in ground:
-        _plot(ax, frames[0][j], "-", color=GROUND_COLOR, lw=2.5, solid_capstyle="round", label="ground" if j == ground[0] else None)
+        _plot(
+            ax, frames[0][j], "-", color=GROUND_COLOR, lw=2.5, solid_capstyle="round", label="ground" if j == ground[0] else None
+        )
     if len(base_joints):
         _plot(ax, base_joints, "^", color=GROUND_COLOR, ms=8, mec="k", label="base joint", ls="none")
 
@@ -339,8 +337,16 @@ def animate(
     kinds = list(dict.fromkeys(e.kind.value for e in result.events))
     event_markers = {
         kind: _plot(
-            ax, np.zeros((0, dim)), "o", color=KIND_COLORS[kind], ms=6, mec="k", mew=0.5, ls="none",
-            label=kind.replace("_", " "), **animated,
+            ax,
+            np.zeros((0, dim)),
+            "o",
+            color=KIND_COLORS[kind],
+            ms=6,
+            mec="k",
+            mew=0.5,
+            ls="none",
+            label=kind.replace("_", " "),
+            **animated,
         )[0]
         for kind in kinds
     }
@@ -354,7 +360,9 @@ def animate(
     handles[0].insert(0, Line2D([], [], color=LINK_COLOR, lw=2, marker="o", ms=4, mfc="white"))
     handles[1].insert(0, "links")
     fig.legend(*handles, loc="lower center", ncol=min(len(handles[1]), 4), fontsize=8, frameon=False)
-    fig.suptitle(f"{title or 'SC trajectory'}  (played at {speed:g}x real time)", fontsize=10, y=1 - 0.08 / fig.get_figheight(), va="top")
+    fig.suptitle(
+        f"{title or 'SC trajectory'}  (played at {speed:g}x real time)", fontsize=10, y=1 - 0.08 / fig.get_figheight(), va="top"
+    )
     dynamic = [trace_line, *event_markers.values(), *links, output_dot, time_text, event_text]
 
     if result.events:
@@ -375,7 +383,9 @@ def animate(
         fig.canvas.draw()
         background = fig.canvas.copy_from_bbox(fig.bbox)
         sample_index = np.searchsorted(t, plan.times, side="right")
-        bar = tqdm(total=len(plan.times), desc=f"rendering {file.name}", unit="frame", file=sys.stderr, disable=not progress, leave=True)
+        bar = tqdm(
+            total=len(plan.times), desc=f"rendering {file.name}", unit="frame", file=sys.stderr, disable=not progress, leave=True
+        )
         with bar:
             for k in range(len(plan.times)):
                 past = order[: plan.events_passed[k]]

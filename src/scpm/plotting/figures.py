@@ -9,12 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.ticker import LogFormatter  # noqa: E402
+import matplotlib.pyplot as plt
 import numpy as np  # noqa: E402
+from matplotlib.ticker import LogFormatter  # noqa: E402
 
 from scpm.mechanisms.base import Mechanism  # noqa: E402
 from scpm.paths import Path  # noqa: E402
@@ -32,7 +29,9 @@ KIND_COLORS = {
 def _mark_events(ax, result: SimulationResult) -> None:
     if result.events:
         colors = [KIND_COLORS[e.kind.value] for e in result.events]
-        ax.vlines([e.t for e in result.events], 0, 1, transform=ax.get_xaxis_transform(), colors=colors, lw=0.8, alpha=0.6, zorder=0)
+        ax.vlines(
+            [e.t for e in result.events], 0, 1, transform=ax.get_xaxis_transform(), colors=colors, lw=0.8, alpha=0.6, zorder=0
+        )
 
 
 def save_figure(fig, file: str | FilePath, *, dpi: int = 100) -> FilePath:
@@ -113,7 +112,9 @@ def trajectory_figure(
     height = _ROW_INCHES * (sum(ratios) + 0.45 * (rows - 1) * np.mean(ratios)) / 0.91 + 0.4
     fig = plt.figure(figsize=(width, height))
     top, bottom = 1.0 - 0.45 / height, 0.04 * 11.5 / height
-    grid = fig.add_gridspec(rows, n_snap, height_ratios=ratios, left=0.08, right=0.98, top=top, bottom=bottom, hspace=0.45, wspace=0.3)
+    grid = fig.add_gridspec(
+        rows, n_snap, height_ratios=ratios, left=0.08, right=0.98, top=top, bottom=bottom, hspace=0.45, wspace=0.3
+    )
     t = result.t
     n = mechanism.n
 

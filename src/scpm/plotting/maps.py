@@ -11,9 +11,6 @@ from __future__ import annotations
 import math
 from pathlib import Path as FilePath
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.lines import Line2D
@@ -75,13 +72,25 @@ def map_figure(
     drawn_ik = False
     for j, mode in enumerate(modes):
         ax = axes[j // cols, j % cols]
-        pick = (lambda a: a[j]) if slice_index is None else (lambda a: a[j, slice_index])
+        pick = (lambda a, j=j: a[j]) if slice_index is None else (lambda a, j=j: a[j, slice_index])
         cond, det_dk, det_ik, reach = (pick(smap[k]) for k in ("cond_dk", "det_dk", "det_ik", "reachable"))
         log_cond = np.ma.masked_invalid(np.log10(np.where(reach, cond, np.nan)))
-        image = ax.imshow(log_cond, origin="lower", extent=extent, cmap=cmap, vmin=COND_RANGE[0], vmax=COND_RANGE[1], interpolation="nearest", aspect="equal")
+        image = ax.imshow(
+            log_cond,
+            origin="lower",
+            extent=extent,
+            cmap=cmap,
+            vmin=COND_RANGE[0],
+            vmax=COND_RANGE[1],
+            interpolation="nearest",
+            aspect="equal",
+        )
         if reach.any() and not reach.all():
             ax.contour(xs, ys, reach.astype(float), levels=[0.5], colors="0.35", linewidths=0.8)
-        for field, style in ((det_dk, dict(colors="black", linewidths=1.2)), (det_ik, dict(colors="white", linewidths=1.0, linestyles="--"))):
+        for field, style in (
+            (det_dk, dict(colors="black", linewidths=1.2)),
+            (det_ik, dict(colors="white", linewidths=1.0, linestyles="--")),
+        ):
             finite = np.isfinite(field)
             if finite.any() and np.nanmin(field) < 0 < np.nanmax(field):
                 ax.contour(xs, ys, np.ma.masked_invalid(field), levels=[0.0], **style)

@@ -41,7 +41,15 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
     columns = max(len(snapshots), len(zooms), 1)
     fig = plt.figure(figsize=(max(11.0, 2.3 * columns), 11.0))
     grid = fig.add_gridspec(
-        6, columns, height_ratios=[1, 1, 1.1, 1.1, 0.02, 0.9], left=0.08, right=0.92, top=0.93, bottom=0.04, hspace=0.75, wspace=0.35
+        6,
+        columns,
+        height_ratios=[1, 1, 1.1, 1.1, 0.02, 0.9],
+        left=0.08,
+        right=0.92,
+        top=0.93,
+        bottom=0.04,
+        hspace=0.75,
+        wspace=0.35,
     )
     joint_colors = [f"C{i + 1}" for i in range(n)]
 

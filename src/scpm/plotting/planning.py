@@ -9,10 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 import numpy as np  # noqa: E402
 
 from scpm.plotting.figures import save_figure  # noqa: E402
@@ -24,7 +21,9 @@ def planning_figure(result, torque_limits, file: str | FilePath, *, title: str =
     """Draw the overlay of ``result`` (a :class:`scpm.planner.plan.PlanResult`) into ``file`` (PNG)."""
     user, planned = result.user, result.planned
     limit = float(np.min(torque_limits))
-    fig, axes = plt.subplots(4, 1, figsize=(10, 11), gridspec_kw={"hspace": 0.45, "left": 0.09, "right": 0.97, "top": 0.94, "bottom": 0.05})
+    fig, axes = plt.subplots(
+        4, 1, figsize=(10, 11), gridspec_kw={"hspace": 0.45, "left": 0.09, "right": 0.97, "top": 0.94, "bottom": 0.05}
+    )
     ax_tau, ax_speed, ax_b, ax_fine = axes
 
     tau_user = np.max(np.abs(user["tau"]), axis=1)

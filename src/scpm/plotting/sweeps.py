@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -35,7 +32,10 @@ def sweep_figure(sweep, rows: list[dict], file: str | FilePath) -> FilePath:
     ax.set_xlabel("runs (top) / events over all runs (bottom)")
     ax.set_title("outcomes and singularity events", fontsize=9)
 
-    column = next((c for c in rows[0] if c.split("_")[0] in {p.key for p in sweep.parameters} or c in {p.key for p in sweep.parameters}), "run")
+    column = next(
+        (c for c in rows[0] if c.split("_")[0] in {p.key for p in sweep.parameters} or c in {p.key for p in sweep.parameters}),
+        "run",
+    )
     x = _numbers(rows, column)
     peak = _numbers(rows, "peak_tau")
     infeasible = _numbers(rows, "n_torque_infeasible") > 0

@@ -16,7 +16,7 @@ about it. A run adds to the scenario's trajectory what the claims need:
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -79,7 +79,7 @@ class ExampleRun:
         step [s] -> list of (t [s], torque verdict) of the DK events of the run at that step.
     """
 
-    example: "Example"
+    example: Example
     scenario: Scenario
     result: SimulationResult
     numerical: dict
@@ -176,7 +176,12 @@ def run_example(name: str, *, scenario: Scenario | None = None) -> ExampleRun:
             rows = slice(j * len(offsets), (j + 1) * len(offsets))
             zooms.append(Zoom(event=event, t=grid, tau=fine["tau"][rows], cond_dk=fine["cond_dk"][rows]))
     return ExampleRun(
-        example=example, scenario=scenario, result=result, numerical=numerical, zooms=zooms, step_verdicts=_step_sweep(scenario, result)
+        example=example,
+        scenario=scenario,
+        result=result,
+        numerical=numerical,
+        zooms=zooms,
+        step_verdicts=_step_sweep(scenario, result),
     )
 
 
@@ -268,7 +273,12 @@ def _fig2_claims(run: ExampleRun) -> list[Claim]:
         )
     )
     duals = run.events_of("dual_self_motion")
-    claims.append(_dual_rates_claim(duals, "At one of them a dual self-motion occurs: both active-joint velocities are exactly zero while the output-point velocity is not."))
+    claims.append(
+        _dual_rates_claim(
+            duals,
+            "At one of them a dual self-motion occurs: both active-joint velocities are exactly zero while the output-point velocity is not.",
+        )
+    )
     if duals:
         dual = duals[0]
         peak, typical = run.peak_near(dual), run.typical_torque()
@@ -361,7 +371,7 @@ def _fig3_claims(run: ExampleRun) -> list[Claim]:
 
 def _fig5_claims(run: ExampleRun) -> list[Claim]:
     r = run.result
-    duals, masked = run.events_of("dual_self_motion"), run.events_of("dk_masked")
+    masked = run.events_of("dk_masked")
     first = r.events[0] if r.events else None
     claims = [
         Claim(
@@ -437,7 +447,9 @@ def _fig6_claims(run: ExampleRun) -> list[Claim]:
     r = run.result
     simultaneous = run.events_of("ik_dk_simultaneous")
     normalized = np.abs(r["null_normalized"]).max(axis=1)
-    level = min((float(np.max(np.abs(e.null_vector)) / max(np.abs(r["null_vector"]).max(), 1e-300)) for e in simultaneous), default=0.0)
+    level = min(
+        (float(np.max(np.abs(e.null_vector)) / max(np.abs(r["null_vector"]).max(), 1e-300)) for e in simultaneous), default=0.0
+    )
     claims = [
         Claim(
             "smooth_through_simultaneous",
@@ -456,8 +468,7 @@ def _fig6_claims(run: ExampleRun) -> list[Claim]:
     claims.append(
         Claim(
             "dk_infeasible",
-            "At the direct-kinematics singularities the system is ill-conditioned and the torque "
-            "requirement is infeasible.",
+            "At the direct-kinematics singularities the system is ill-conditioned and the torque requirement is infeasible.",
             f"{len(dk)} DK singularities, verdicts {sorted({_verdict(e) for e in dk})}; peak |tau| near "
             f"them {min(ratios, default=0):.1e} to {max(ratios, default=0):.1e} times the typical {typical:.2f} N m.",
             bool(dk) and all(_verdict(e) == "torque_infeasible" for e in dk) and min(ratios) >= 100,
@@ -537,7 +548,10 @@ EXAMPLES: dict[str, Example] = {
     for e in (
         Example("fig2", "Figure 2", "Five-bar on a horizontal line (a = l = m = 1 m)", _fig2_claims),
         Example(
-            "fig3", "Figure 3", "Zoom at the DK singularities of Figure 2 that are not dual self-motions", _fig3_claims,
+            "fig3",
+            "Figure 3",
+            "Zoom at the DK singularities of Figure 2 that are not dual self-motions",
+            _fig3_claims,
             zoom_kinds=("dk_masked",),
         ),
         Example("fig5", "Figures 4-5", "Five-bar on a vertical line through the origin (m = 1.12 m)", _fig5_claims),

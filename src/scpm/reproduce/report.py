@@ -17,14 +17,12 @@ def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str
         f"# {example.name}: {example.title}",
         "",
         f"Paper: Nenchev, Bhattacharya and Uchiyama (1997), section 5, {example.figure}.",
-        f"Scenario: `scpm/scenarios/{example.name}.toml` (the choices the paper leaves open are "
-        "written into it).",
+        f"Scenario: `scpm/scenarios/{example.name}.toml` (the choices the paper leaves open are written into it).",
         f"Run: {len(result.t)} samples every {result.t[1] - result.t[0]:g} s over {result.t[-1]:.2f} s, "
         f"{len(result.events)} events. {result.message} "
         f"Max closure residual {result['residual'].max():.1e}.",
         "",
-        f"**{holding} of {len(claims)} claims hold.** Where one does not, the note says what the "
-        "software shows instead and why.",
+        f"**{holding} of {len(claims)} claims hold.** Where one does not, the note says what the software shows instead and why.",
         "",
     ]
     if figure:

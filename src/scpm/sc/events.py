@@ -247,9 +247,7 @@ class DenseOutput:
 
     def _run(self, lo, hi, which, derivative, iterations: int):
         chunks = self._chunked(
-            lambda *cols: _locate(
-                *self.args, *cols, device_array(iterations), correction_iterations=self.correction_iterations
-            ),
+            lambda *cols: _locate(*self.args, *cols, device_array(iterations), correction_iterations=self.correction_iterations),
             np.asarray(lo, dtype=float),
             np.asarray(hi, dtype=float),
             np.asarray(which, dtype=int),
@@ -359,7 +357,10 @@ def find_events(
     if dk_found:
         centre = np.array([found[i][0] for i in dk_found])
         near = dense.roots(
-            np.maximum(t[0], centre - step), np.minimum(t[-1], centre + step), np.full(len(dk_found), 2), np.ones(len(dk_found), bool)
+            np.maximum(t[0], centre - step),
+            np.minimum(t[-1], centre + step),
+            np.full(len(dk_found), 2),
+            np.ones(len(dk_found), bool),
         )
         ok = np.isfinite(near)
         if ok.any():

@@ -62,9 +62,7 @@ def velocity(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> Array:
 def stationary_measure(mech: Mechanism, path: Path, q: Array) -> Array:
     """|n(q)| / prod_i |row_i of D_q h|, dimensionless; 0 at a stationary point."""
     d_q_h = augmented_jacobian(mech, path, q)
-    return jnp.linalg.norm(null_vector_from_jacobian(d_q_h)) / jnp.maximum(
-        row_scale(d_q_h), jnp.finfo(q.dtype).tiny
-    )
+    return jnp.linalg.norm(null_vector_from_jacobian(d_q_h)) / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
 
 
 def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 1) -> Array:

@@ -94,10 +94,7 @@ def null_vector_minors(mech: Mechanism, path: Path, q: Array) -> Array:
     """
     d_q_h = dense_augmented_jacobian(mech, path, q)
     size = d_q_h.shape[1]
-    minors = [
-        (-1.0) ** k * jnp.linalg.det(jnp.delete(d_q_h, k, axis=1, assume_unique_indices=True))
-        for k in range(size)
-    ]
+    minors = [(-1.0) ** k * jnp.linalg.det(jnp.delete(d_q_h, k, axis=1, assume_unique_indices=True)) for k in range(size)]
     return jnp.stack(minors)
 
 

@@ -48,7 +48,7 @@ class NaturalMotion(TimeLaw):
     b0: Array
 
     @classmethod
-    def create(cls, b: float = 1.0) -> "NaturalMotion":
+    def create(cls, b: float = 1.0) -> NaturalMotion:
         b = float(b)
         if not math.isfinite(b) or b == 0.0:
             raise ValueError(f"motion.b: must be a finite non-zero number, got {b}")

@@ -96,7 +96,13 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
     def one(args):
         mech, path, law, params, q0, step = args
         qs, n_valid, status = integrate.__wrapped__(
-            mech, path, law, q0, step, n_steps=n_steps, correction_iterations=correction_iterations,
+            mech,
+            path,
+            law,
+            q0,
+            step,
+            n_steps=n_steps,
+            correction_iterations=correction_iterations,
             stop_at_stationary=stop_at_stationary,
         )
         valid = jnp.arange(n_steps + 1) < n_valid
@@ -156,7 +162,10 @@ class _Dense:
         times, described = [], []
         columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
         for start, used, pad in _blocks(len(columns[0])):
-            part = [np.concatenate([c[start : start + used], np.repeat(c[start + used - 1 : start + used], pad, axis=0)]) for c in columns]
+            part = [
+                np.concatenate([c[start : start + used], np.repeat(c[start + used - 1 : start + used], pad, axis=0)])
+                for c in columns
+            ]
             t, d = self._run_block(*part, bisect=bisect)
             times.append(t[:used])
             described.append({k: v[:used] for k, v in d.items()})
@@ -174,7 +183,15 @@ class _Dense:
         models = jax.tree_util.tree_map(lambda leaf: leaf[runs], self.models)
         iterations = self.iterations[runs] if bisect else np.zeros(len(runs), int)
         times, described = _locate_many(
-            *models, window, start * step, step, lo, hi, which.astype(int), derivative.astype(bool), iterations,
+            *models,
+            window,
+            start * step,
+            step,
+            lo,
+            hi,
+            which.astype(int),
+            derivative.astype(bool),
+            iterations,
             correction_iterations=self.correction_iterations,
         )
         return np.asarray(times), {k: np.asarray(v) for k, v in described.items()}
@@ -260,7 +277,11 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
     if dk.size:
         r, centre = runs[dk], times[dk]
         near = dense.roots(
-            r, np.maximum(0.0, centre - step[r]), np.minimum(t_last[r], centre + step[r]), np.full(dk.size, 2), np.ones(dk.size, bool)
+            r,
+            np.maximum(0.0, centre - step[r]),
+            np.minimum(t_last[r], centre + step[r]),
+            np.full(dk.size, 2),
+            np.ones(dk.size, bool),
         )
         ok = np.isfinite(near)
         if ok.any():
@@ -299,10 +320,17 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
     dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | np.isin(src, ("dk", "dk+ik"))
     ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | np.isin(src, ("ik", "dk+ik"))
     kind = np.where(
-        np.all(zero, axis=1), EventKind.STATIONARY_POINT.value,
-        np.where(ik_singular & dk_singular, EventKind.IK_DK_SIMULTANEOUS.value,
-                 np.where(ik_singular, EventKind.TRIVIAL_SELF_MOTION.value,
-                          np.where(np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION.value, EventKind.DK_MASKED.value))),
+        np.all(zero, axis=1),
+        EventKind.STATIONARY_POINT.value,
+        np.where(
+            ik_singular & dk_singular,
+            EventKind.IK_DK_SIMULTANEOUS.value,
+            np.where(
+                ik_singular,
+                EventKind.TRIVIAL_SELF_MOTION.value,
+                np.where(np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION.value, EventKind.DK_MASKED.value),
+            ),
+        ),
     )
     verdicts = _verdicts(dense, params, flat_runs, flat, described) if params is not None else {}
     for i, (r, e) in enumerate(zip(flat_runs, flat)):
@@ -334,8 +362,8 @@ def _verdicts(dense: _Dense, params, flat_runs, flat, described) -> dict[int, di
     for start, used, pad in _blocks(len(dk)):
         idx = np.concatenate([dk[start : start + used], np.full(pad, dk[start + used - 1])])
         runs = flat_runs[idx]
-        mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], dense.models)
-        p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
+        mech, path, law = jax.tree_util.tree_map(lambda leaf, runs=runs: leaf[runs], dense.models)
+        p = jax.tree_util.tree_map(lambda leaf, runs=runs: leaf[runs], params)
         offsets, d_x_f, rhs, d_theta_f = (np.asarray(v) for v in _expansion_terms(mech, p, path, law, described["q"][idx]))
         for j in range(used):
             i = int(idx[j])

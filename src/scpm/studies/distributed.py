@@ -37,6 +37,8 @@ def run_chunks_distributed(sweep, chunks, address: str):
 
     folder = None if _cache._folder is None else os.fspath(_cache._folder)
     with Client(address, timeout="30s") as client:
-        futures = {client.submit(_task, sweep, i, folder, key=f"scpm-{sweep.fingerprint}-chunk-{i}", retries=2): i for i in chunks}
+        futures = {
+            client.submit(_task, sweep, i, folder, key=f"scpm-{sweep.fingerprint}-chunk-{i}", retries=2): i for i in chunks
+        }
         for future in as_completed(futures):
             yield futures[future], future.result()

@@ -217,7 +217,9 @@ def singularity_map(
     modes = working_modes(n) if modes is None else np.asarray(modes, dtype=int).reshape(-1, n)
     per_mode = [
         jax.device_get(
-            _grid_measures(mech, tuple(device_array(a) for a in axes), device_array(fixed), device_array(free), device_array(mode))
+            _grid_measures(
+                mech, tuple(device_array(a) for a in axes), device_array(fixed), device_array(free), device_array(mode)
+            )
         )
         for mode in modes
     ]
@@ -294,8 +296,8 @@ def touching_points(measure: np.ndarray, xs: np.ndarray, ys: np.ndarray, *, scre
         neighbours = np.maximum(np.abs(left), np.abs(right))
         accept = is_min & (np.abs(vertex) <= 1e-3 * neighbours + 1e-12) & (np.abs(shift) <= 1.0)
         rows, cols = np.nonzero(accept)
-        along = (xs if axis == 1 else ys)
-        across = (ys if axis == 1 else xs)
+        along = xs if axis == 1 else ys
+        across = ys if axis == 1 else xs
         step = along[1] - along[0]
         position = along[cols + 1] + shift[rows, cols] * step
         pair = (position, across[rows]) if axis == 1 else (across[rows], position)

@@ -71,7 +71,17 @@ SECTIONS = ("mechanism", "path", "start", "motion", "events", "dynamics")
 COLUMNS = (
     ["run", "status", "error", "n_samples", "t_end"]
     + [f"n_{kind}" for kind in KINDS]
-    + ["n_events", "n_torque_consistent", "n_torque_infeasible", "n_torque_undetermined", "peak_tau", "t_peak_tau", "min_cond", "max_cond", "max_residual"]
+    + [
+        "n_events",
+        "n_torque_consistent",
+        "n_torque_infeasible",
+        "n_torque_undetermined",
+        "peak_tau",
+        "t_peak_tau",
+        "min_cond",
+        "max_cond",
+        "max_residual",
+    ]
 )
 """Summary columns after the parameter columns; ``status`` is ``completed``,
 ``stationary_point``, ``non_finite`` or ``error``; ``peak_tau`` = max |tau_i| over the
@@ -205,7 +215,10 @@ def _parameter(i: int, table: dict) -> Parameter:
         raise ScenarioError(f"{field}.{names[1]}: expected {len(a)} values like {field}.{names[0]}")
     if law == "normal" and min(b) < 0:
         raise ScenarioError(f"{field}.std: must be non-negative, got {b}")
-    squeeze = lambda v: v[0] if len(v) == 1 and not isinstance(table[names[0]], list) else v
+
+    def squeeze(v):
+        return v[0] if len(v) == 1 and not isinstance(table[names[0]], list) else v
+
     return Parameter(key=key, random=law, low=squeeze(a), high=squeeze(b))
 
 
@@ -303,7 +316,9 @@ class _Builder:
 
         event_opts = self._cached(("events", _key(events)), event_options)
         dyn_table = tables.get("dynamics")
-        params, derivatives = self._cached(("dynamics", mech_key, _key(dyn_table)), lambda: dynamics_from_table(dyn_table, mechanism))
+        params, derivatives = self._cached(
+            ("dynamics", mech_key, _key(dyn_table)), lambda: dynamics_from_table(dyn_table, mechanism)
+        )
         if params is not None and derivatives != "exact":
             raise ScenarioError("dynamics.derivatives: sweeps compute torques with exact derivatives only")
         start = tables["start"]
@@ -435,8 +450,12 @@ def _simulate_group(prepared: list[_Prepared], q0: np.ndarray, structure: Struct
     params = _stack([p.params for p in padded]) if structure.with_dynamics else None
     step = np.array([p.step for p in padded])
     out = simulate_chunk(
-        *models, params, device_array(q0), device_array(step),
-        n_steps=structure.n_steps, correction_iterations=structure.correction_iterations,
+        *models,
+        params,
+        device_array(q0),
+        device_array(step),
+        n_steps=structure.n_steps,
+        correction_iterations=structure.correction_iterations,
         stop_at_stationary=structure.stop_at_stationary,
     )
     out = {k: np.asarray(v)[:count] for k, v in out.items()}
@@ -542,13 +561,24 @@ def prepare_output(out: FilePath, sweep: Sweep, *, resume: bool) -> list[int]:
         except ValueError:
             old = {}
         if old.get("fingerprint") != sweep.fingerprint:
-            raise ScenarioError(f"--resume: {out} holds a different sweep (edit the sweep file back, or start afresh without --resume)")
+            raise ScenarioError(
+                f"--resume: {out} holds a different sweep (edit the sweep file back, or start afresh without --resume)"
+            )
     if not resume:
         for stale in (out / "chunks").glob("*.json"):
             stale.unlink()
     _atomic_write_text(
         manifest,
-        json.dumps({"name": sweep.name, "fingerprint": sweep.fingerprint, "runs": len(sweep.runs), "chunk": sweep.chunk, "chunks": sweep.n_chunks}, indent=2),
+        json.dumps(
+            {
+                "name": sweep.name,
+                "fingerprint": sweep.fingerprint,
+                "runs": len(sweep.runs),
+                "chunk": sweep.chunk,
+                "chunks": sweep.n_chunks,
+            },
+            indent=2,
+        ),
     )
     return [i for i in range(sweep.n_chunks) if read_chunk(out, sweep, i) is None]
 
@@ -587,7 +617,15 @@ def read_table(file: str | FilePath) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def run_sweep(sweep: Sweep, out: str | FilePath, *, resume: bool = False, scheduler: str | None = None, progress: bool = True, workers: int = 1):
+def run_sweep(
+    sweep: Sweep,
+    out: str | FilePath,
+    *,
+    resume: bool = False,
+    scheduler: str | None = None,
+    progress: bool = True,
+    workers: int = 1,
+):
     """Run every missing chunk (in-process, or on a Dask scheduler) and write the table.
 
     Returns (path of summary.csv, rows, indices of the chunks computed by this call).
