@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import scpm
 from scpm.io.scenario import start_state
 from scpm.mechanisms import Hexa
-from scpm.paths_se3 import PoseLinePath
+from scpm.paths import PoseLinePath
 from scpm.sc.integrator import integrate
 
 

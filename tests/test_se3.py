@@ -10,8 +10,7 @@ import pytest
 
 import scpm  # noqa: F401  (float64)
 from scpm.io.scenario import ScenarioError, parse_scenario
-from scpm.paths import PATHS
-from scpm.paths_se3 import PoseLinePath
+from scpm.paths import PATHS, PoseLinePath
 from scpm.se3 import exp_so3, hat, log_so3, pose_difference, pose_parts, retract_pose, twist_from_rate, vee
 
 

@@ -7,6 +7,8 @@ natively. These versions are plain arithmetic that XLA fuses.
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax.numpy as jnp
 from jax import Array
 
@@ -14,16 +16,16 @@ from jax import Array
 def solve_spd(matrix: Array, rhs: Array) -> Array:
     """Solve matrix @ x = rhs for a symmetric positive definite matrix, by LDL^T."""
     size = matrix.shape[0]
-    lower = [[None] * size for _ in range(size)]
-    diagonal = [None] * size
+    lower: list[list[Any]] = [[None] * size for _ in range(size)]
+    diagonal: list[Any] = [None] * size
     for j in range(size):
         diagonal[j] = matrix[j, j] - sum(lower[j][m] ** 2 * diagonal[m] for m in range(j))
         for i in range(j + 1, size):
             lower[i][j] = (matrix[i, j] - sum(lower[i][m] * lower[j][m] * diagonal[m] for m in range(j))) / diagonal[j]
-    forward = []
+    forward: list[Any] = []
     for i in range(size):
         forward.append(rhs[i] - sum(lower[i][m] * forward[m] for m in range(i)))
-    solution = [None] * size
+    solution: list[Any] = [None] * size
     for i in reversed(range(size)):
         solution[i] = forward[i] / diagonal[i] - sum(lower[m][i] * solution[m] for m in range(i + 1, size))
     return jnp.stack(solution)
@@ -57,7 +59,7 @@ def solve_small(matrix: Array, rhs: Array) -> Array:
     """Solve matrix @ x = rhs for a small nonsingular square matrix."""
     size = matrix.shape[0]
     rows, values, _ = _eliminate(matrix, rhs)
-    solution = [None] * size
+    solution: list[Any] = [None] * size
     for i in reversed(range(size)):
         solution[i] = (values[i] - sum(rows[i][m] * solution[m] for m in range(i + 1, size))) / rows[i][i]
     return jnp.stack(solution)

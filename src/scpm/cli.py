@@ -7,7 +7,7 @@ import importlib
 import os
 import sys
 
-from scpm.commands._common import EXIT_BAD_INPUT, enable_caches
+from scpm.commands.common import EXIT_BAD_INPUT, enable_caches
 
 COMMANDS = ("simulate", "demo", "reproduce", "animate", "plan", "map", "sweep")
 """Subcommands, in the order ``scpm --help`` lists them; each is ``scpm.commands.<name>``."""

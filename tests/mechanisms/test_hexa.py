@@ -34,7 +34,7 @@ import scpm
 from scpm.dynamics.analysis import with_dynamics
 from scpm.io.scenario import bundled_scenario, load_scenario, start_state
 from scpm.mechanisms import MECHANISMS, Hexa
-from scpm.paths_se3 import PoseLinePath
+from scpm.paths import PoseLinePath
 from scpm.se3 import exp_so3, pose_difference, pose_vector
 
 ROTATION = PoseLinePath.create([0.0, 0.0, -0.45], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0])

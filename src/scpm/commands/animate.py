@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
+from scpm.commands.common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK
 
 
 def _positive(kind):

@@ -6,11 +6,11 @@ Writes ``map.npz`` (the grids, see :class:`scpm.studies.maps.SingularityMap`) an
 
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_OK
+from scpm._files import atomic_write
+from scpm.commands.common import EXIT_OK
 
 
 def add_parser(commands) -> None:
@@ -77,13 +77,12 @@ def run(args) -> int:
     if result is not None:
         arrays["trajectory_x"] = result["x"]
     npz = args.out / "map.npz"
-    tmp = args.out / ".map.npz.tmp"
-    try:
+
+    def write(tmp):
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **arrays)
-        os.replace(tmp, npz)
-    finally:
-        tmp.unlink(missing_ok=True)
+
+    atomic_write(npz, write)
 
     from scpm.plotting.maps import map_figure
 

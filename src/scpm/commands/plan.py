@@ -12,7 +12,7 @@ import json
 import sys
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_FAILED, EXIT_OK
+from scpm.commands.common import EXIT_FAILED, EXIT_OK
 
 
 def add_parser(commands) -> None:
@@ -25,7 +25,8 @@ def add_parser(commands) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from scpm.io.results import _atomic_write, format_events, write_results
+    from scpm._files import atomic_write
+    from scpm.io.results import format_events, write_results
     from scpm.io.scenario import load_scenario
     from scpm.planner.plan import plan_scenario, summary_document
     from scpm.planner.verify import forward_check, replay_check
@@ -61,7 +62,7 @@ def run(args) -> int:
     doc = summary_document(result, scenario)
     doc["checks"] = checks
     files["plan.json"] = args.out / "plan.json"
-    _atomic_write(files["plan.json"], lambda tmp: tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8"))
+    atomic_write(files["plan.json"], lambda tmp: tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8"))
     files["plan.png"] = planning_figure(
         result, scenario.torque_limits, args.out / "plan.png", title=f"{scenario.name}: planned time law"
     )

@@ -6,7 +6,8 @@ import sys
 import time
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_BAD_INPUT, EXIT_OK
+from scpm._files import atomic_write_text
+from scpm.commands.common import EXIT_BAD_INPUT, EXIT_OK
 
 
 def add_parser(commands) -> None:
@@ -73,6 +74,4 @@ def reproduce_one(name: str, out: FilePath, *, gif: bool = False) -> list:
 def _write_summary(out: FilePath, summary: list) -> None:
     lines = ["# The paper's examples, reproduced", "", "| example | claims that hold | report |", "|---|---|---|"]
     lines += [f"| {name} | {held} of {total} | [{name}/REPORT.md]({name}/REPORT.md) |" for name, held, total in summary]
-    tmp = out / ".REPORT.md.tmp"
-    tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    tmp.replace(out / "REPORT.md")
+    atomic_write_text(out / "REPORT.md", "\n".join(lines) + "\n")

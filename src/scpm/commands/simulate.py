@@ -7,7 +7,7 @@ import threading
 import time
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_FAILED, EXIT_OK
+from scpm.commands.common import EXIT_FAILED, EXIT_OK
 
 
 def add_parser(commands) -> None:

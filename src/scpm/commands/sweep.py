@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path as FilePath
 
-from scpm.commands._common import EXIT_OK
+from scpm.commands.common import EXIT_OK
 
 
 def add_parser(commands) -> None:

@@ -23,10 +23,10 @@ import numpy as np
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
 from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw

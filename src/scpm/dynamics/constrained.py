@@ -19,8 +19,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy_in_chart
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 
 
 def constrained_dynamics(

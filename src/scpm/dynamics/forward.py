@@ -30,8 +30,8 @@ from jax import Array
 
 from scpm._cache import cached_jit
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces, output_energy_in_chart
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 
 
 def _split(mech: Mechanism, z: Array) -> tuple[Array, Array]:

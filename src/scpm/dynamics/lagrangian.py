@@ -16,8 +16,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism, cos_sin
+from scpm.mechanisms.inertia import DynamicParameters
 
 
 def _rotate(rotation: Array, vector: Array) -> Array:

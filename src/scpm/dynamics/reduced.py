@@ -39,8 +39,8 @@ from scpm.dynamics.lagrangian import (
     output_energy,
     output_energy_in_chart,
 )
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 
 RCOND = 1e-13
 """Damping of the solve of (20), relative to the largest singular value of D_x f."""

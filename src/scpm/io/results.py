@@ -7,11 +7,11 @@ sees a half-written result and a failed run leaves nothing behind.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path as FilePath
 
 import numpy as np
 
+from scpm._files import atomic_write
 from scpm.sc.integrator import SimulationResult
 
 #: Arrays of trajectory.npz besides ``t``, in CSV column order.
@@ -42,16 +42,6 @@ def trajectory_arrays(result: SimulationResult) -> dict[str, np.ndarray]:
     """The arrays written to trajectory.npz, time-major."""
     names = TRAJECTORY_FIELDS + tuple(n for n in DYNAMICS_FIELDS if n in result.arrays)
     return {"t": result.t, **{name: result.arrays[name] for name in names}}
-
-
-def _atomic_write(file: FilePath, write) -> None:
-    tmp = file.with_name(f".{file.name}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, file)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str, FilePath]:
@@ -88,7 +78,7 @@ def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str
         tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
 
     for name, writer in (("trajectory.npz", npz), ("trajectory.csv", csv), ("events.json", events)):
-        _atomic_write(files[name], writer)
+        atomic_write(files[name], writer)
     return files
 
 

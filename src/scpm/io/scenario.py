@@ -46,7 +46,6 @@ import numpy as np
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import with_dynamics
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.io.fields import (
     ScenarioError,
     no_unknown_keys,
@@ -57,6 +56,7 @@ from scpm.io.fields import (
     section_table,
 )
 from scpm.mechanisms import MECHANISMS, Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import PATHS, Path
 from scpm.sc.events import EventOptions
 from scpm.sc.integrator import SimulationResult

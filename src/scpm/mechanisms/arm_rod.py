@@ -23,8 +23,8 @@ import numpy as np
 from jax import Array
 
 from scpm._arrays import device_array
-from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
 from scpm.mechanisms.base import cos_sin, slender_inertia
+from scpm.mechanisms.inertia import ChainBodies, DynamicParameters, OutputBody, check_masses
 
 
 class ArmRodLegs:
@@ -34,6 +34,13 @@ class ArmRodLegs:
     and ``leg_axes()``: base joints A_i, outward w_i, actuator axes u_i and up
     directions v_i = w_i x u_i, each (n, 3).
     """
+
+    # provided by the robot (its dataclass fields and its platform)
+    l: Array
+    m: Array
+
+    def platform_points(self, x: Array) -> Array:
+        raise NotImplementedError
 
     def leg_axes(self) -> tuple[Array, Array, Array, Array]:
         raise NotImplementedError

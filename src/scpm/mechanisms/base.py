@@ -20,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 
 class Mechanism(abc.ABC):
@@ -133,7 +134,7 @@ class Mechanism(abc.ABC):
 
     @abc.abstractmethod
     def dynamic_parameters(self, **parameters):
-        """:class:`scpm.dynamics.parameters.DynamicParameters` from plain numbers.
+        """:class:`scpm.mechanisms.inertia.DynamicParameters` from plain numbers.
 
         Its keyword names are the keys of the scenario's ``[dynamics]`` table.
         """
@@ -202,7 +203,7 @@ def _cos_sin_once_jvp(primals, tangents):
     return (c, s), (-s * d_angle, c * d_angle)
 
 
-def check_positive_lengths(name: str, values: Array, count: int) -> None:
+def check_positive_lengths(name: str, values: ArrayLike, count: int) -> None:
     """Shared parameter check: ``count`` finite, strictly positive lengths."""
     arr = np.asarray(values, dtype=float)  # NumPy: no compiled dispatch for a check
     if arr.shape != (count,):

@@ -52,9 +52,9 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.arm_rod import ArmRodLegs
 from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, positive_scalar
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.se3 import newton_direct_kinematics
 
 LEG_ANGLES = np.radians([0.0, 120.0, 240.0])

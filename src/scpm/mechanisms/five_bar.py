@@ -20,8 +20,8 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
-from scpm.dynamics.parameters import ChainBodies, DynamicParameters, OutputBody, check_masses
 from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, cos_sin_once
+from scpm.mechanisms.inertia import ChainBodies, DynamicParameters, OutputBody, check_masses
 
 
 def _cross(u: Array, v: Array) -> Array:

@@ -62,10 +62,10 @@ from jax import Array
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm._pytree import pytree_dataclass
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.arm_rod import ArmRodLegs
 from scpm.mechanisms.base import Mechanism, check_positive_lengths, positive_scalar
 from scpm.mechanisms.delta import direction_angles, rot_x, rot_y, rot_z
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.se3 import newton_direct_kinematics, pose_parts, pose_vector, retract_pose, twist_from_rate, vee
 
 REFERENCE_HEIGHT = -0.45

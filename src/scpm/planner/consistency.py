@@ -34,9 +34,9 @@ from jax import Array
 
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import chain_state
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.dynamics.reduced import reduced_dynamics
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.sc.nullspace import null_vector
 from scpm.sc.timelaw import NaturalMotion

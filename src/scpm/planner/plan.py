@@ -38,8 +38,8 @@ import numpy as np
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
-from scpm.dynamics.parameters import DynamicParameters
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.planner.consistency import torque_parts_batch
 from scpm.planner.timelaw import PlannedLaw

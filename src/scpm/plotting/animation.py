@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import os
 import shutil
 import sys
 from pathlib import Path as FilePath
@@ -37,6 +36,7 @@ from PIL import Image  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from scpm._arrays import device_array
+from scpm._files import temporary_sibling
 from scpm.mechanisms.base import Mechanism  # noqa: E402
 from scpm.paths import Path  # noqa: E402
 from scpm.plotting.figures import KIND_COLORS  # noqa: E402
@@ -375,7 +375,7 @@ def animate(
     file.parent.mkdir(parents=True, exist_ok=True)
     # Same folder (so the rename is atomic), same suffix (ffmpeg picks the format from
     # it); the writer creates the file, with the usual permissions.
-    tmp = file.with_name(f".{file.stem}.{os.getpid()}.tmp{file.suffix}")
+    tmp = temporary_sibling(file)
     sink = None
     try:
         colors = [LINK_COLOR, GROUND_COLOR, PATH_COLOR, GRID_COLOR, "k", *KIND_COLORS.values()]

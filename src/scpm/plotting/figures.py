@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt
 import numpy as np  # noqa: E402
 from matplotlib.ticker import LogFormatter  # noqa: E402
 
+from scpm._files import atomic_write
 from scpm.mechanisms.base import Mechanism  # noqa: E402
 from scpm.paths import Path  # noqa: E402
 from scpm.sc.integrator import SimulationResult  # noqa: E402
@@ -36,12 +37,10 @@ def _mark_events(ax, result: SimulationResult) -> None:
 
 def save_figure(fig, file: str | FilePath, *, dpi: int = 100) -> FilePath:
     """Write a figure atomically (a temporary name in the same folder, then a rename), close it."""
-    file = FilePath(file)
-    tmp = file.with_name(f".{file.stem}.tmp{file.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(file)
-    return file
+    try:
+        return atomic_write(file, lambda tmp: fig.savefig(tmp, dpi=dpi))
+    finally:
+        plt.close(fig)
 
 
 def plain_log_labels(ax) -> None:

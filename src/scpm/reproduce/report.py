@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path as FilePath
 
+from scpm._files import atomic_write_text
 from scpm.reproduce.claims import Claim
 from scpm.reproduce.examples import ExampleRun
 
@@ -95,8 +95,4 @@ def write_report(run: ExampleRun, claims: list[Claim], out_dir: str | FilePath, 
     """Write ``out_dir/REPORT.md`` atomically and return its path."""
     out_dir = FilePath(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    file = out_dir / "REPORT.md"
-    tmp = out_dir / ".REPORT.md.tmp"
-    tmp.write_text(report_text(run, claims, figure), encoding="utf-8")
-    os.replace(tmp, file)
-    return file
+    return atomic_write_text(out_dir / "REPORT.md", report_text(run, claims, figure))

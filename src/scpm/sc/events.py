@@ -140,7 +140,7 @@ class Event:
         }
 
 
-def _measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
+def event_measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
     """[dk_measure, ik_measure, joint_share] at q; each dimensionless.
 
     joint_share = |v_1..n|^2 / (|v_1..n|^2 + |g'|^2 v0^2) in [0, 1] vanishes exactly where
@@ -173,7 +173,7 @@ def _state_at(mech, path, law, samples, t0, step, time, correction_iterations):
 def _describe_one(mech, path, law, samples, t0, step, time, correction_iterations):
     q = _state_at(mech, path, law, samples, t0, step, time, correction_iterations)
     dq = velocity(mech, path, law, q)
-    values, rates = jax.jvp(partial(_measures, mech, path), (q,), (dq,))
+    values, rates = jax.jvp(partial(event_measures, mech, path), (q,), (dq,))
     d_q_h = augmented_jacobian(mech, path, q)
     null = null_vector_from_jacobian(d_q_h)
     normalized = null / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
@@ -189,7 +189,7 @@ def _describe_one(mech, path, law, samples, t0, step, time, correction_iteration
     }
 
 
-def _locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
+def locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
     """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
 
     One loop evaluates the dense output once per pass: pass 0 at lo, passes
@@ -219,7 +219,7 @@ def _locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, i
 
 @cached_jit(static_argnames=("correction_iterations",))
 def _locate(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
-    one = partial(_locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
+    one = partial(locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
     return jax.vmap(one, in_axes=(0, 0, 0, 0, None))(lo, hi, which, derivative, iterations)
 
 

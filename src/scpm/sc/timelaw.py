@@ -39,7 +39,7 @@ class TimeLaw(abc.ABC):
 class NaturalMotion(TimeLaw):
     """Natural motion: b constant (the paper uses b = 1).
 
-    Parameters
+    Attributes
     ----------
     b0 : Array, shape ()
         The constant b; its unit makes b n(q) a rate in 1/s.
@@ -68,7 +68,7 @@ class SpeedLaw(TimeLaw):
     five-bar), so the speed can fall that far below ``speed`` where terms compete. Each term is a ratio to a positive constant, so nothing divides by
     zero; the 1 / b_max term bounds b at stationary points, where n vanishes.
 
-    Parameters
+    Attributes
     ----------
     speed : Array, shape ()
         Desired speed along the path, |dx/dt| [path units per s; m/s for a line].

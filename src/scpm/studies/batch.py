@@ -13,7 +13,7 @@ compiled program over the stacked pytrees of the runs:
 2. vectorised candidate detection (sign changes and touchings of the normalised
    determinants) over all samples of all runs at once (NumPy);
 3. the candidates of all runs located and described together, by the same compiled
-   bisection on the dense output as ``find_events`` (``scpm.sc.events._locate_one``),
+   bisection on the dense output as ``find_events`` (``scpm.sc.events.locate_one``),
    vmapped over candidates, each with its run's model and a window of its samples;
 4. classification and torque verdicts as ``find_events`` and ``torque_verdicts`` do,
    vectorised over events (the verdict states again one compiled, vmapped call).
@@ -38,8 +38,8 @@ from scpm.dynamics.singular_limit import expansion_states, singular_limit
 from scpm.sc.events import (
     EventKind,
     EventOptions,
-    _locate_one,
-    _measures,
+    event_measures,
+    locate_one,
 )
 from scpm.sc.integrator import Status, integrate
 from scpm.sc.nullspace import closure, output_jacobian
@@ -106,7 +106,7 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
             stop_at_stationary=stop_at_stationary,
         )
         valid = jnp.arange(n_steps + 1) < n_valid
-        measures = jax.vmap(partial(_measures, mech, path))(qs)
+        measures = jax.vmap(partial(event_measures, mech, path))(qs)
         residual = jax.vmap(lambda q: jnp.max(jnp.abs(closure(mech, path, q))))(qs)
         cond = jax.vmap(partial(_cond, mech, path))(qs)
         out = {
@@ -131,7 +131,7 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
 # -- dense output over candidates of many runs --------------------------------------------
 @cached_jit(static_argnames=("correction_iterations",))
 def _locate_many(mech, path, law, window, t0, step, lo, hi, which, derivative, iterations, *, correction_iterations):
-    one = partial(_locate_one, correction_iterations=correction_iterations)
+    one = partial(locate_one, correction_iterations=correction_iterations)
     return jax.vmap(one)(mech, path, law, window, t0, step, lo, hi, which, derivative, iterations)
 
 

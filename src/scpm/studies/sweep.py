@@ -42,7 +42,6 @@ import hashlib
 import itertools
 import json
 import math
-import os
 import tomllib
 from pathlib import Path as FilePath
 from typing import Any
@@ -51,6 +50,7 @@ import jax
 import numpy as np
 
 from scpm._arrays import device_array
+from scpm._files import atomic_write_text
 from scpm.io.fields import ScenarioError, no_unknown_keys, number, numbers, positive
 from scpm.io.scenario import (
     build_section,
@@ -515,15 +515,6 @@ def _with_parameters(row: dict, run: dict) -> dict:
 
 
 # -- files: chunk results, the table, resume --------------------------------------------------
-def _atomic_write_text(file: FilePath, text: str) -> None:
-    tmp = file.with_name(f".{file.name}.{os.getpid()}.tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, file)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
 def chunk_file(out: FilePath, index: int) -> FilePath:
     return FilePath(out) / "chunks" / f"{index:05d}.json"
 
@@ -532,7 +523,7 @@ def write_chunk(out: FilePath, sweep: Sweep, index: int, rows: list[dict]) -> No
     """Record one chunk's rows atomically (a reader sees the whole chunk or none)."""
     file = chunk_file(out, index)
     file.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write_text(file, json.dumps({"fingerprint": sweep.fingerprint, "chunk": index, "rows": rows}))
+    atomic_write_text(file, json.dumps({"fingerprint": sweep.fingerprint, "chunk": index, "rows": rows}))
 
 
 def read_chunk(out: FilePath, sweep: Sweep, index: int) -> list[dict] | None:
@@ -567,7 +558,7 @@ def prepare_output(out: FilePath, sweep: Sweep, *, resume: bool) -> list[int]:
     if not resume:
         for stale in (out / "chunks").glob("*.json"):
             stale.unlink()
-    _atomic_write_text(
+    atomic_write_text(
         manifest,
         json.dumps(
             {
@@ -605,7 +596,7 @@ def write_table(out: FilePath, sweep: Sweep) -> tuple[FilePath, list[dict]]:
     columns = ["run"] + parameter_columns(sweep) + [c for c in COLUMNS if c != "run"]
     lines = [",".join(columns)] + [",".join(_csv_value(row.get(c, "")) for c in columns) for row in rows]
     file = FilePath(out) / "summary.csv"
-    _atomic_write_text(file, "\n".join(lines) + "\n")
+    atomic_write_text(file, "\n".join(lines) + "\n")
     return file, rows
 
 

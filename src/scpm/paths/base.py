@@ -49,7 +49,7 @@ class LinePath(Path):
     The direction is normalised when the path is created, so s is the arc length
     along the line [m] for a point output.
 
-    Parameters
+    Attributes
     ----------
     point : Array, shape (n,)
         x at s = 0.
@@ -94,7 +94,7 @@ class LinePath(Path):
 class CustomPath(Path):
     """A user path x = fn(s, params), with fn any JAX-traceable function.
 
-    Parameters
+    Attributes
     ----------
     fn : callable
         ``fn(s, params) -> Array, shape (n,)``. Static: a new function compiles anew,
@@ -115,9 +115,3 @@ class CustomPath(Path):
 
     def point(self, s: Array) -> Array:
         return jnp.asarray(self.fn(s, self.params))
-
-
-from scpm.paths_se3 import PoseLinePath  # noqa: E402  (it builds on Path above)
-
-PATHS: dict[str, type] = {"line": LinePath, PoseLinePath.kind: PoseLinePath}
-"""Path classes by their scenario-file ``kind``; each has ``create(**parameters)``."""

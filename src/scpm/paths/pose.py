@@ -16,7 +16,7 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
-from scpm.paths import Path
+from scpm.paths.base import Path
 from scpm.se3 import exp_so3, pose_vector
 
 
@@ -42,7 +42,7 @@ class PoseLinePath(Path):
     normalised: give, e.g., direction = (0, 0, 0) and a unit rotation_rate for a pure
     rotation with s in rad, or a unit direction for s in m.
 
-    Parameters
+    Attributes
     ----------
     point0 : Array, shape (3,)
         p(0) [m].

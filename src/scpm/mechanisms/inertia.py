@@ -1,4 +1,4 @@
-"""Dynamic parameters: the bodies carried by each sub-chain and by the output link.
+"""Inertial parameters of a mechanism: the bodies carried by each sub-chain and by the output link.
 
 Every sub-chain i is a serial chain of k links, link j moved by joints 0..j of
 phi_i = [theta_ai, theta_pi]; each body rides on one link, with its mass, its centre of

@@ -1,0 +1,28 @@
+site_name: scpm
+site_description: Parallel manipulators under the singularity-consistent parameterization
+docs_dir: docs
+strict: true
+theme:
+  name: material
+nav:
+  - Home: index.md
+  - Torque verdicts: verdicts.md
+  - Planner: planner.md
+  - API:
+      - SC core: api/sc.md
+      - Dynamics: api/dynamics.md
+      - Mechanisms and paths: api/geometry.md
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+markdown_extensions:
+  - admonition
+  - tables

@@ -1,0 +1,77 @@
+"""The import graph of scpm: dependencies point one way, from geometry up to the CLI,
+and no module imports another package's private names."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import scpm
+
+ROOT = Path(scpm.__file__).parent
+
+LAYERS = [
+    {"_arrays", "_cache", "_files", "_linalg", "_pytree"},  # shared helpers, no science
+    {"se3", "paths", "mechanisms"},  # geometry
+    {"sc"},
+    {"dynamics"},
+    {"planner", "studies", "reproduce"},
+    {"pipeline"},
+    {"io"},
+    {"plotting"},
+    {"commands", "cli", "__main__"},
+]
+"""Bottom to top: a module may import its own layer and the ones below it."""
+
+KNOWN_UPWARD = {
+    ("scpm.planner.plan", "scpm.io.scenario"),
+    ("scpm.reproduce.examples", "scpm.io.scenario"),
+    ("scpm.studies.distributed", "scpm.io.scenario"),
+    ("scpm.studies.sweep", "scpm.io.fields"),
+    ("scpm.studies.sweep", "scpm.io.scenario"),
+}
+"""Imports that still run upwards: the scenario objects and their runner live in io, which
+the planner's, the reproduction's and the sweep's scenario-level entry points use. They
+go with a pipeline layer between those packages and io; this list may only shrink."""
+
+
+def _layer(module: str) -> int:
+    top = module.split(".")[1]
+    return next(i for i, members in enumerate(LAYERS) if top in members)
+
+
+def _imports():
+    """(importing module, imported module, imported names) for every scpm import in scpm."""
+    for file in sorted(ROOT.rglob("*.py")):
+        parts = file.relative_to(ROOT.parent).with_suffix("").parts
+        module = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+        if module == "scpm":
+            continue
+        for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("scpm."):
+                yield module, node.module, [alias.name for alias in node.names]
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    if alias.name.startswith("scpm."):
+                        yield module, alias.name, []
+
+
+def test_every_package_has_a_layer():
+    for module, target, _ in _imports():
+        _layer(module), _layer(target)  # raises StopIteration for a package without one
+
+
+def test_imports_point_from_geometry_up_to_the_cli():
+    upward = {(m, t) for m, t, _ in _imports() if _layer(t) > _layer(m)}
+    assert upward <= KNOWN_UPWARD, f"imports against the layers: {sorted(upward - KNOWN_UPWARD)}"
+
+
+def test_no_module_imports_another_packages_private_names():
+    found = []
+    for module, target, names in _imports():
+        if module.split(".")[1] == target.split(".")[1] or _layer(target) == 0:
+            continue  # within a package, or the shared helpers at the bottom
+        found += [f"{module}: {target}.{n}" for n in names if n.startswith("_")]
+        if any(part.startswith("_") for part in target.split(".")[2:]):
+            found.append(f"{module}: {target}")
+    assert not found, found
