@@ -12,7 +12,11 @@ from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
 
 @pytest.fixture
 def cache_folder(tmp_path):
+    """An empty cache of the test's own, the run's cache (tests/conftest.py) put aside."""
     previous = _cache._folder
+    _cache._loaded.clear()
+    _cache._maps.clear()
+    _cache._keys.clear()
     _cache.enable(tmp_path)
     yield tmp_path
     _cache._folder = previous

@@ -1,0 +1,112 @@
+"""Snapshot of what every bundled scenario computes, to show that a refactoring changed nothing.
+
+    python tools/behaviour_snapshot.py write before.npz      # on one commit
+    python tools/behaviour_snapshot.py write after.npz       # on another
+    python tools/behaviour_snapshot.py compare before.npz after.npz
+
+Per scenario: event times, kinds, sources, contacts, torque verdicts and their orders,
+and the torques at every sample. ``compare`` prints the largest differences and exits
+non-zero if any exceeds 1e-12 (relative to the torques' scale for torques).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+import scpm  # noqa: F401  (float64)
+from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+
+SCENARIOS = [
+    "demo",
+    "fig2",
+    "fig3",
+    "fig5",
+    "fig6",
+    "fig8",
+    "plan_fig2",
+    "plan_fig8",
+    "delta_vertical",
+    "plan_delta",
+    "hexa_rotation",
+    "plan_hexa",
+]
+TOLERANCE = 1e-12
+
+
+def _snapshot(name: str) -> dict:
+    result = run_scenario(load_scenario(bundled_scenario(name)))
+    events = [
+        {
+            "t": e.t,
+            "kind": e.kind.value,
+            "source": e.source,
+            "contact": e.contact,
+            **{k: (e.dynamics or {}).get(k) for k in ("torque_verdict", "det_order", "numerator_order", "blowup_exponent")},
+        }
+        for e in result.events
+    ]
+    return {"events": json.dumps(events), "tau": result.arrays.get("tau", np.zeros((0,)))}
+
+
+def write(file: str, names: list[str]) -> None:
+    arrays = {}
+    for name in names:
+        snap = _snapshot(name)
+        arrays[f"{name}/events"] = np.array(snap["events"])
+        arrays[f"{name}/tau"] = snap["tau"]
+        print(f"{name}: {len(json.loads(snap['events']))} events", flush=True)
+    np.savez(file, **arrays)
+
+
+def compare(a: str, b: str) -> int:
+    before, after = np.load(a), np.load(b)
+    worst = 0.0
+    for key in sorted(set(before.files) & set(after.files)):
+        name, what = key.split("/")
+        if what == "events":
+            ea, eb = json.loads(str(before[key])), json.loads(str(after[key]))
+            same = len(ea) == len(eb) and all(
+                {k: v for k, v in x.items() if k != "t"} == {k: v for k, v in y.items() if k != "t"} for x, y in zip(ea, eb)
+            )
+            dt = max((abs(x["t"] - y["t"]) for x, y in zip(ea, eb)), default=0.0)
+            worst = max(worst, dt if same else np.inf)
+            print(f"{name}: {len(ea)} vs {len(eb)} events, kinds/verdicts {'equal' if same else 'DIFFER'}, max |dt| {dt:.1e} s")
+        else:
+            ta, tb = before[key], after[key]
+            if ta.shape != tb.shape:
+                print(f"{name}: torque arrays of shapes {ta.shape} and {tb.shape}")
+                worst = np.inf
+                continue
+            scale = max(float(np.max(np.abs(ta), initial=0.0)), 1.0)
+            diff = float(np.max(np.abs(ta - tb), initial=0.0)) / scale
+            worst = max(worst, diff)
+            print(f"{name}: torques differ by {diff:.1e} (relative to max |tau| = {scale:.3g})")
+    missing = set(before.files) ^ set(after.files)
+    if missing:
+        print(f"only in one snapshot: {sorted(missing)}")
+    print(f"largest difference {worst:.1e} (tolerance {TOLERANCE:g})")
+    return 0 if worst <= TOLERANCE and not missing else 1
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    w = commands.add_parser("write")
+    w.add_argument("file")
+    w.add_argument("--scenarios", nargs="+", default=SCENARIOS)
+    c = commands.add_parser("compare")
+    c.add_argument("before")
+    c.add_argument("after")
+    args = parser.parse_args()
+    if args.command == "write":
+        write(args.file, args.scenarios)
+        return 0
+    return compare(args.before, args.after)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
