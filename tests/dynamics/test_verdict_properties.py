@@ -23,8 +23,9 @@ runs at 1e-4 s cover 0.3 s, long enough for the lead to the target event."""
 
 QUICK = ["demo", "fig2", "fig3", "fig6", "plan_fig2", "plan_fig8"]
 """Scenarios of the default run: they share compiled programs (two starts each, ~70 s)."""
-EVERY = QUICK + ["fig5", "fig8", "delta_vertical", "plan_delta"]
-"""Every bundled scenario with dynamics but the HEXA's (tests/mechanisms/test_hexa.py)."""
+EVERY = QUICK + ["fig5", "fig8", "plan_delta"]
+"""Every bundled scenario with dynamics and a DK singularity, but the HEXA's
+(tests/mechanisms/test_hexa.py); delta_vertical meets none (test below)."""
 
 
 @functools.cache
@@ -46,10 +47,14 @@ def _reversed(law):
 
 def _starts(name: str, rng, count: int):
     """(q0, law, lead [s]) of ``count`` starts drawn along the reference run, each a random
-    lead before (forward) or after (reversed law) a random DK event, plus the bundled start."""
+    lead before (forward) or after (reversed law) a random DK event."""
     scenario, result = _reference(name)
+    assert _dk(result), f"{name}: the reference run meets no DK singularity"
+    return _starts_along(scenario, result, rng, count)
+
+
+def _starts_along(scenario, result, rng, count: int):
     dk = _dk(result)
-    assert dk, f"{name}: the reference run meets no DK singularity"
     dense = DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
     starts = []
     for _ in range(count):
@@ -65,9 +70,10 @@ def _starts(name: str, rng, count: int):
     return starts
 
 
-def _verdicts_at_every_step(name: str, q0, law, lead: float) -> dict[float, list]:
-    """step -> [(t, verdict)] of the DK events of the run from q0 with that step."""
-    scenario, _ = _reference(name)
+def _verdicts_at_every_step(name, q0, law, lead: float) -> dict[float, list]:
+    """step -> [(t, verdict)] of the DK events of the run from q0 with that step; ``name``
+    is a bundled scenario's or a Scenario."""
+    scenario = _reference(name)[0] if isinstance(name, str) else name
     out = {}
     for step in STEPS:
         run = dataclasses.replace(
@@ -122,13 +128,48 @@ def _exact_torques(scenario, result, event, distances):
     return np.max(np.abs(tau), axis=1).reshape(2, -1), out["cond_dk"].reshape(2, -1)
 
 
-@pytest.mark.parametrize("name", ["fig2", "fig5", "fig6", "fig8", "delta_vertical"])
+@pytest.mark.slow
+def test_verdicts_do_not_depend_on_step_for_other_geometries_and_masses():
+    """Five-bars with every length and mass drawn at random (+-15 % of the paper's, masses
+    0.5-2 kg and 5-50 g), on the paper's line from the paper's start: each DK event has
+    one verdict at every step, from two random starts each."""
+    from scpm import FiveBar
+    from scpm.io.scenario import start_state
+
+    rng = np.random.default_rng(20261217)
+    base, _ = _reference("fig2")
+    checked = 0
+    for _ in range(16):
+        lengths = {k: tuple(rng.uniform(0.85, 1.15, 2)) for k in ("a", "l", "m")}
+        mech = FiveBar.create(**lengths)
+        params = mech.dynamic_parameters(output_mass=rng.uniform(0.5, 2.0), elbow_masses=tuple(rng.uniform(0.005, 0.05, 2)))
+        try:
+            q0 = start_state(mech, base.path, -0.7, working_mode=[1, -1])
+        except Exception:  # noqa: BLE001 - this geometry does not reach the start
+            continue
+        scenario = dataclasses.replace(base, mechanism=mech, dynamics=params, q0=q0)
+        result = run_scenario(scenario)
+        if not _dk(result):
+            continue
+        for q, law, lead in _starts_along(scenario, result, rng, 2):
+            _assert_step_independent(str(lengths), _verdicts_at_every_step(scenario, q, law, lead), lead)
+            checked += 1
+    assert checked >= 8, f"only {checked} starts met a DK singularity"
+
+
+def test_delta_vertical_meets_no_dk_singularity():
+    """So it has no verdict to test; the Delta's DK crossing is plan_delta's."""
+    assert not _dk(_reference("delta_vertical")[1])
+
+
+@pytest.mark.parametrize("name", ["fig2", "fig5", "fig6", "fig8", "plan_delta"])
 def test_verdicts_agree_with_the_torque_near_the_singular_instant(name):
     """On a grid of distances from t* (37 ms down to 3.7 us, where (20) is still
     resolved), the exact torque follows C d^-k at an infeasible singularity and stays
     bounded at a consistent one."""
     scenario, result = _reference(name)
     distances = 0.37 * 10.0 ** -np.arange(1.0, 5.5, 0.5)
+    assert _dk(result), f"{name}: no DK singularity to check"
     for event in _dk(result):
         tau, cond = _exact_torques(scenario, result, event, distances)
         verdict = event.dynamics

@@ -231,3 +231,18 @@ def test_cli_plan_writes_results_and_figure(tmp_path):
     assert doc["checks"][0]["replay_max_joint_deviation"] <= 1e-6
     assert (out / "plan.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*tmp*"))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("step", [1e-3, 1e-4])
+def test_fig2_plans_at_finer_steps_with_the_same_crossing_speed(fig2, step):
+    """The verdict does not depend on the step, so neither does the plan: plan_fig2 at
+    steps 1e-3 and 1e-4 s is feasible with the crossing speed of the 0.01 s plan (1 %)."""
+    import dataclasses
+
+    scenario, coarse = fig2
+    fine = plan_scenario(dataclasses.replace(scenario, step=step))
+    assert coarse.feasible and fine.feasible, fine.reason
+    speeds = [[w.speed for w in r.windows if w.feasible] for r in (coarse, fine)]
+    assert len(speeds[0]) == len(speeds[1]) == 1
+    assert speeds[1][0] == pytest.approx(speeds[0][0], rel=0.01)
