@@ -128,7 +128,13 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
             ax.set_yticks(_symlog_ticks(linthresh, peak))
             ax.minorticks_off()
         ax.axvline(0.0, color=KIND_COLORS[zoom.event.kind.value], lw=0.8, alpha=0.6)
-        ax.set_title(f"zoom at {zoom.event.kind.value.replace('_', ' ')}\nt = {zoom.event.t:.3f} s", fontsize=8)
+        d = zoom.event.dynamics or {}
+        law = (
+            f"\n|tau| ~ {d['blowup_coefficient']:.2g} |t - t*|^-{d['blowup_exponent']}"
+            if d.get("torque_verdict") == "torque_infeasible"
+            else ""
+        )
+        ax.set_title(f"zoom at {zoom.event.kind.value.replace('_', ' ')}\nt = {zoom.event.t:.3f} s{law}", fontsize=8)
         ax.set_xlabel("t - t_event [ms]", fontsize=8)
         if j == 0:
             ax.set_ylabel("torque [N m]", fontsize=8)
