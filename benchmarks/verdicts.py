@@ -10,13 +10,13 @@ Times are medians of ``--repeats`` calls in one process, after one warm-up call.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import time
 
 import scpm  # noqa: F401  (float64)
 from scpm.dynamics.analysis import torque_verdicts, trajectory_dynamics
-from scpm.io.scenario import bundled_scenario, load_scenario
-from scpm.sc.simulate import simulate
+from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
 
 TARGET_S = 0.2
 
@@ -38,18 +38,10 @@ def main() -> None:
     args = parser.parse_args()
     sc = load_scenario(bundled_scenario(args.scenario))
 
+    kinematic = dataclasses.replace(sc, dynamics=None)  # the scenario's simulation, events, no torques
+
     def run():
-        return simulate(
-            sc.mechanism,
-            sc.path,
-            sc.law,
-            sc.q0,
-            duration=sc.duration,
-            step=sc.step,
-            correction_iterations=sc.correction_iterations,
-            stop_at_stationary=sc.stop_at_stationary,
-            event_options=sc.event_options,
-        )
+        return run_scenario(kinematic)
 
     result = run()
     dk = sum(e.source in ("dk", "dk+ik") for e in result.events)
