@@ -26,10 +26,10 @@ import time
 import jax.numpy as jnp
 
 import scpm
-from scpm.io.scenario import start_state
 from scpm.mechanisms import Hexa
 from scpm.paths import PoseLinePath
 from scpm.sc.integrator import integrate
+from scpm.sc.start import start_state
 
 
 def _setup():

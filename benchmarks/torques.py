@@ -63,7 +63,8 @@ from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.kinematics import chain_state, closure_partition, joint_coordinates
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces
 from scpm.dynamics.reduced import RCOND, reduced_dynamics
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 from scpm.sc.integrator import velocity
 
 TARGET_US = 1.0

@@ -16,7 +16,8 @@ import time
 
 import scpm  # noqa: F401  (float64)
 from scpm.dynamics.analysis import torque_verdicts, trajectory_dynamics
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 
 TARGET_S = 0.2
 

@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from scpm import _cache
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 
 
 @pytest.fixture

@@ -9,8 +9,9 @@ import numpy.testing as npt
 import pytest
 
 import scpm  # noqa: F401  (float64)
-from scpm.io.scenario import ScenarioError, parse_scenario
+from scpm.io.scenario import parse_scenario
 from scpm.paths import PATHS, PoseLinePath
+from scpm.pipeline import ScenarioError
 from scpm.se3 import exp_so3, hat, log_so3, pose_difference, pose_parts, retract_pose, twist_from_rate, vee
 
 

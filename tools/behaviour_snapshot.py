@@ -18,7 +18,8 @@ import sys
 import numpy as np
 
 import scpm  # noqa: F401  (float64)
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 
 SCENARIOS = [
     "demo",

@@ -28,9 +28,10 @@ import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 
-from scpm.io.scenario import Scenario, ScenarioError, load_scenario, run_scenario  # noqa: E402
+from scpm.io.scenario import load_scenario  # noqa: E402
 from scpm.mechanisms import FiveBar, Mechanism, ThreeRRR  # noqa: E402
 from scpm.paths import CustomPath, LinePath, Path  # noqa: E402
+from scpm.pipeline import Scenario, ScenarioError, plan_scenario, run_scenario  # noqa: E402
 from scpm.sc import (  # noqa: E402
     Event,
     EventKind,
@@ -67,6 +68,7 @@ __all__ = [
     "load_scenario",
     "null_vector",
     "null_vector_minors",
+    "plan_scenario",
     "run_scenario",
     "simulate",
 ]

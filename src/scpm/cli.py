@@ -29,7 +29,7 @@ def main(argv: list[str] | None = None) -> int:
     # by scpm.plotting, which leaves a library user's backend as it is.
     os.environ["MPLBACKEND"] = "Agg"
     args = build_parser().parse_args(argv)
-    from scpm.io.scenario import ScenarioError
+    from scpm.pipeline import ScenarioError
 
     enable_caches()
     try:

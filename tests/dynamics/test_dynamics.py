@@ -14,8 +14,10 @@ from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dyn
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates
 from scpm.dynamics.reduced import reduced_dynamics
-from scpm.io.scenario import ScenarioError, bundled_scenario, load_scenario, parse_scenario, run_scenario, start_state
+from scpm.io.scenario import bundled_scenario, load_scenario, parse_scenario
+from scpm.pipeline import ScenarioError, run_scenario
 from scpm.sc.integrator import velocity
+from scpm.sc.start import start_state
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from scpm.dynamics.analysis import trajectory_dynamics
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 from scpm.sc.events import DenseOutput
 from scpm.sc.timelaw import NaturalMotion, SpeedLaw
 
@@ -134,7 +135,7 @@ def test_verdicts_do_not_depend_on_step_for_other_geometries_and_masses():
     0.5-2 kg and 5-50 g), on the paper's line from the paper's start: each DK event has
     one verdict at every step, from two random starts each."""
     from scpm import FiveBar
-    from scpm.io.scenario import start_state
+    from scpm.sc.start import start_state
 
     rng = np.random.default_rng(20261217)
     base, _ = _reference("fig2")

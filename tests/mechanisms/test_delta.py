@@ -37,8 +37,10 @@ from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import joint_coordinates
 from scpm.dynamics.reduced import reduced_dynamics
-from scpm.io.scenario import ScenarioError, bundled_scenario, load_scenario, parse_scenario, start_state
+from scpm.io.scenario import bundled_scenario, load_scenario, parse_scenario
 from scpm.mechanisms import MECHANISMS, Delta
+from scpm.pipeline import ScenarioError
+from scpm.sc.start import start_state
 
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=3)]
 WM_IDS = ["wm" + "".join(f"{int(w):+d}" for w in wm) for wm in WORKING_MODES]

@@ -32,9 +32,10 @@ from generic import (
 
 import scpm
 from scpm.dynamics.analysis import with_dynamics
-from scpm.io.scenario import bundled_scenario, load_scenario, start_state
+from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.mechanisms import MECHANISMS, Hexa
 from scpm.paths import PoseLinePath
+from scpm.sc.start import start_state
 from scpm.se3 import exp_so3, pose_difference, pose_vector
 
 ROTATION = PoseLinePath.create([0.0, 0.0, -0.45], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0])
@@ -241,7 +242,7 @@ def test_hexa_verdicts_do_not_depend_on_the_step(name):
     coarsest three of tests/dynamics/test_verdict_properties.py): one verdict per event."""
     import dataclasses
 
-    from scpm.io.scenario import run_scenario
+    from scpm.pipeline import run_scenario
 
     scenario = load_scenario(bundled_scenario(name))
     by_step = {}

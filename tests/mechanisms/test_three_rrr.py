@@ -26,8 +26,9 @@ from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dyn
 from scpm.dynamics.constrained import constrained_dynamics
 from scpm.dynamics.kinematics import chain_state
 from scpm.dynamics.reduced import reduced_dynamics
-from scpm.io.scenario import ScenarioError, parse_scenario, start_state
+from scpm.io.scenario import parse_scenario
 from scpm.mechanisms.three_rrr import equilateral_triangle
+from scpm.pipeline import ScenarioError
 from scpm.sc.nullspace import (
     augmented_jacobian,
     closure,
@@ -36,6 +37,7 @@ from scpm.sc.nullspace import (
     null_vector_minors,
     output_jacobian,
 )
+from scpm.sc.start import start_state
 
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=3)]
 WM_IDS = ["wm" + "".join(f"{int(w):+d}" for w in wm) for wm in WORKING_MODES]

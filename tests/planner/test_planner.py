@@ -16,9 +16,10 @@ import numpy as np
 import pytest
 
 from scpm.dynamics.analysis import trajectory_dynamics
-from scpm.io.scenario import ScenarioError, bundled_scenario, load_scenario, parse_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario, parse_scenario
+from scpm.pipeline import ScenarioError, plan_scenario
 from scpm.planner.consistency import torque_parts_batch
-from scpm.planner.plan import Limits, _law_rates, _stack, plan_scenario, plan_time_law
+from scpm.planner.plan import Limits, _law_rates, _stack, plan_time_law
 from scpm.planner.timelaw import hermite, smoothstep
 from scpm.planner.verify import forward_check, replay_check
 

@@ -21,7 +21,7 @@ import pytest
 
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.mechanisms.hexa import Hexa
-from scpm.planner.plan import plan_scenario
+from scpm.pipeline import plan_scenario
 from scpm.planner.verify import _output_point, forward_check, replay_check
 from scpm.se3 import pose_vector, rotation_about
 

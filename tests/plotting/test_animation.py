@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from scpm.io.scenario import parse_scenario, run_scenario
+from scpm.io.scenario import parse_scenario
+from scpm.pipeline import run_scenario
 from scpm.plotting import animation
 from scpm.plotting.animation import AnimationError, animate, check_output, plan_frames
 
@@ -231,7 +232,7 @@ def test_bad_scenario_and_bad_options_write_nothing(tmp_path, capsys):
     # one-line message and exit code 2 for every subcommand (tests/test_cli.py).
     from scpm.cli import build_parser
     from scpm.commands import animate as command
-    from scpm.io.scenario import ScenarioError
+    from scpm.pipeline import ScenarioError
 
     scenario = tmp_path / "bad.toml"
     scenario.write_text(SCENARIO.replace("l = [1.0, 1.0]", "l = [1.0, -1.0]"))

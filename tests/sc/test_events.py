@@ -5,8 +5,10 @@ import numpy as np
 import pytest
 
 import scpm
-from scpm.io.scenario import bundled_scenario, load_scenario, run_scenario, start_state
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario
 from scpm.sc.events import DenseOutput
+from scpm.sc.start import start_state
 
 BOUNDARY = np.sqrt(3.0) - 1.0
 

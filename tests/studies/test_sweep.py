@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from scpm import _cache
-from scpm.io.scenario import ScenarioError, parse_scenario, run_scenario
+from scpm.io.scenario import parse_scenario
+from scpm.pipeline import ScenarioError, run_scenario
 from scpm.studies.sweep import load_sweep, parse_sweep, read_table, run_sweep
 
 # One structure for every test (3 s at 0.01 s, chunks of 4): each compiled program is

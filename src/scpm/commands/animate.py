@@ -45,7 +45,8 @@ def add_parser(commands) -> None:
 def run(args) -> int:
     # Sequential imports: importing the plotting module in a thread beside JAX's own
     # start-up made the simulation's cache lookups several seconds slower.
-    from scpm.io.scenario import load_scenario, run_scenario
+    from scpm.io.scenario import load_scenario
+    from scpm.pipeline import run_scenario
     from scpm.plotting.animation import AnimationError, animate, check_output
 
     try:

@@ -36,7 +36,8 @@ def _modes_along(mech, x, theta_a):
 def run(args) -> int:
     import numpy as np
 
-    from scpm.io.scenario import ScenarioError, load_scenario, run_scenario
+    from scpm.io.scenario import load_scenario
+    from scpm.pipeline import ScenarioError, run_scenario
     from scpm.studies.maps import reachable_extent, singularity_map
 
     scenario = load_scenario(args.scenario)

@@ -28,7 +28,8 @@ def run(args) -> int:
     from scpm._files import atomic_write
     from scpm.io.results import format_events, write_results
     from scpm.io.scenario import load_scenario
-    from scpm.planner.plan import plan_scenario, summary_document
+    from scpm.pipeline import plan_scenario
+    from scpm.planner.plan import summary_document
     from scpm.planner.verify import forward_check, replay_check
 
     scenario = load_scenario(args.scenario)

@@ -26,7 +26,8 @@ def run(args) -> int:
 def simulate_and_write(scenario_file: FilePath, out: FilePath, *, go_on: bool, figure: bool) -> int:
     """Load, simulate, write the results (and the figure), print the event table."""
     from scpm.io.results import format_events, write_results
-    from scpm.io.scenario import load_scenario, run_scenario
+    from scpm.io.scenario import load_scenario
+    from scpm.pipeline import run_scenario
 
     if figure:
         # matplotlib's import (~0.6 s) overlaps the simulation, which mostly runs in XLA

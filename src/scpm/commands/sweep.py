@@ -23,7 +23,7 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    from scpm.io.scenario import ScenarioError
+    from scpm.pipeline import ScenarioError
     from scpm.studies.sweep import load_sweep, run_sweep
 
     sweep = load_sweep(args.sweep)

@@ -9,9 +9,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-
-class ScenarioError(ValueError):
-    """Invalid scenario; the message names the field first."""
+from scpm.pipeline import ScenarioError
 
 
 def section_table(data: dict, key: str, prefix: str = "") -> dict:

@@ -1,4 +1,4 @@
-"""Scenario files (TOML): parsing and validation.
+"""Scenario files (TOML): parsing and validation into :class:`scpm.pipeline.Scenario`.
 
 A scenario names a mechanism, an output path, a start and a motion::
 
@@ -40,14 +40,9 @@ from importlib import resources
 from pathlib import Path as FilePath
 from typing import Any
 
-import jax.numpy as jnp
 import numpy as np
 
-from scpm._arrays import device_array
-from scpm._cache import cached_jit
-from scpm.dynamics.analysis import with_dynamics
 from scpm.io.fields import (
-    ScenarioError,
     no_unknown_keys,
     number,
     numbers,
@@ -58,52 +53,15 @@ from scpm.io.fields import (
 from scpm.mechanisms import MECHANISMS, Mechanism
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import PATHS, Path
+from scpm.pipeline import Scenario, ScenarioError
 from scpm.sc.events import EventOptions
-from scpm.sc.integrator import SimulationResult
-from scpm.sc.simulate import simulate
+from scpm.sc.start import StartStateError, start_state
 from scpm.sc.timelaw import NaturalMotion, SpeedLaw, TimeLaw
 
 
 def bundled_scenario(name: str) -> FilePath:
     """Path of a scenario file shipped with scpm (``scpm/scenarios/NAME.toml``)."""
     return FilePath(str(resources.files("scpm") / "scenarios" / f"{name}.toml"))
-
-
-@dataclasses.dataclass(frozen=True)
-class Scenario:
-    """A validated scenario, ready to simulate.
-
-    Attributes
-    ----------
-    mechanism, path, law
-        Model objects (pytrees).
-    q0 : ndarray, shape (n+1,)
-        Start [s, theta_a] on the closure.
-    duration, step : float
-        Time window and RK4 step [s].
-    correction_iterations : int
-        Closure projections per step (0: open loop).
-    stop_at_stationary : bool
-    event_options : EventOptions
-    name : str
-        File stem, used in titles.
-    """
-
-    mechanism: Mechanism
-    path: Path
-    law: TimeLaw
-    q0: np.ndarray
-    duration: float
-    step: float
-    correction_iterations: int
-    stop_at_stationary: bool
-    event_options: EventOptions
-    name: str = "scenario"
-    dynamics: DynamicParameters | None = None
-    derivatives: str = "exact"
-    torque_limits: np.ndarray | None = None  # [limits] torque, shape (n,) [N m]
-    joint_speed_limits: np.ndarray | None = None  # [limits] joint_speed, shape (n,) [rad/s]
-    plan: dict | None = None  # [plan] settings of ``scpm plan`` (see _plan)
 
 
 _TOP_LEVEL = {"mechanism", "path", "start", "motion", "events", "dynamics", "limits", "plan"}
@@ -153,31 +111,6 @@ def parse_scenario(data: dict[str, Any], *, name: str = "scenario") -> Scenario:
         joint_speed_limits=joint_speed_limits,
         plan=_plan(data.get("plan")),
         **motion_options,
-    )
-
-
-def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) -> SimulationResult:
-    """Simulate a scenario, with torques if it has dynamics; ``stop_at_stationary`` overrides the file."""
-    result = simulate(
-        scenario.mechanism,
-        scenario.path,
-        scenario.law,
-        scenario.q0,
-        duration=scenario.duration,
-        step=scenario.step,
-        correction_iterations=scenario.correction_iterations,
-        stop_at_stationary=scenario.stop_at_stationary if stop_at_stationary is None else stop_at_stationary,
-        event_options=scenario.event_options,
-    )
-    if scenario.dynamics is None:
-        return result
-    return with_dynamics(
-        result,
-        scenario.mechanism,
-        scenario.dynamics,
-        scenario.path,
-        scenario.law,
-        derivatives=scenario.derivatives,
     )
 
 
@@ -294,49 +227,6 @@ def motion_from_table(table: dict) -> tuple[TimeLaw, dict]:
     return law, options
 
 
-@cached_jit
-def inverse_kinematics_branches(mechanism: Mechanism, path: Path, s):
-    """x = g(s), the reach margins and both IK branches of every sub-chain, compiled once."""
-    x = path.point(s)
-    ones = jnp.ones(mechanism.n, dtype=int)
-    return x, mechanism.reach_margin(x), mechanism.inverse_kinematics(x, ones), mechanism.inverse_kinematics(x, -ones)
-
-
-def start_state(mechanism: Mechanism, path: Path, s: float, *, theta_a=None, working_mode=None) -> np.ndarray:
-    """q0 = [s, theta_a] on the closure, from explicit angles or a working mode.
-
-    Explicit angles must lie within 1e-3 rad of an inverse-kinematics solution; they
-    are then replaced by that solution so that h(q0) = 0 to round-off.
-    """
-    n = mechanism.n
-    x, margin, branch_plus, branch_minus = (
-        np.asarray(v) for v in inverse_kinematics_branches(mechanism, path, device_array(float(s)))
-    )
-    for leg in np.nonzero(~(margin >= 0))[0]:
-        raise ScenarioError(
-            f"start.s: output point x = {x.round(6).tolist()} is out of reach of sub-chain {leg + 1}: "
-            "no inverse-kinematics solution"
-        )
-    if working_mode is not None:
-        modes = np.asarray(working_mode)
-        if modes.shape != (n,) or not np.all(np.isin(modes, (-1, 1))):
-            raise ScenarioError(f"start.working_mode: expected {n} values, each +1 or -1, got {working_mode!r}")
-        theta = np.where(modes > 0, branch_plus, branch_minus)
-    else:
-        wanted = np.asarray(theta_a, dtype=float)
-        if wanted.shape != (n,):
-            raise ScenarioError(f"start.theta_a: expected {n} angles, got {theta_a!r}")
-        gaps = [np.abs(np.angle(np.exp(1j * (branch - wanted)))) for branch in (branch_plus, branch_minus)]
-        theta = np.where(gaps[0] <= gaps[1], branch_plus, branch_minus)
-        for leg in np.nonzero(np.minimum(*gaps) > 1e-3)[0]:
-            raise ScenarioError(
-                f"start.theta_a: angle {wanted[leg]:.6g} rad of sub-chain {leg + 1} is no inverse-kinematics solution "
-                f"at s = {s} (nearest: {theta[leg]:.6g} rad)"
-            )
-        theta = wanted + np.angle(np.exp(1j * (theta - wanted)))
-    return np.concatenate([[s], theta])
-
-
 def _start(table: dict, mechanism: Mechanism, path: Path) -> np.ndarray:
     no_unknown_keys("start", table, {"s", "theta_a", "working_mode"})
     s = number("start.s", require(table, "start", "s"))
@@ -344,8 +234,13 @@ def _start(table: dict, mechanism: Mechanism, path: Path) -> np.ndarray:
     if has_theta == has_mode:
         raise ScenarioError("start.theta_a: give exactly one of start.theta_a and start.working_mode")
     if has_theta:
-        return start_state(mechanism, path, s, theta_a=numbers("start.theta_a", table["theta_a"]))
-    modes = table["working_mode"]
-    if not isinstance(modes, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in modes):
-        raise ScenarioError(f"start.working_mode: expected a list of +1/-1 integers, got {modes!r}")
-    return start_state(mechanism, path, s, working_mode=modes)
+        given = {"theta_a": numbers("start.theta_a", table["theta_a"])}
+    else:
+        modes = table["working_mode"]
+        if not isinstance(modes, list) or not all(isinstance(v, int) and not isinstance(v, bool) for v in modes):
+            raise ScenarioError(f"start.working_mode: expected a list of +1/-1 integers, got {modes!r}")
+        given = {"working_mode": modes}
+    try:
+        return start_state(mechanism, path, s, **given)
+    except StartStateError as exc:
+        raise ScenarioError(f"start.{exc.argument}: {exc}") from None

@@ -756,33 +756,6 @@ def _fine_grids(user, planned, user_law, planned_law, mech, params, path, event,
     return out
 
 
-def plan_scenario(scenario) -> PlanResult:
-    """:func:`plan_time_law` for a :class:`scpm.io.scenario.Scenario` with ``[dynamics]`` and ``[limits]``.
-
-    Raises :class:`scpm.io.scenario.ScenarioError` when either table is missing.
-    """
-    from scpm.io.scenario import ScenarioError
-
-    if scenario.dynamics is None:
-        raise ScenarioError("dynamics: planning needs the masses: add a [dynamics] table")
-    if scenario.torque_limits is None:
-        raise ScenarioError("limits.torque: planning needs torque limits per actuator [N m]")
-    options = PlanOptions(**(scenario.plan or {}))
-    return plan_time_law(
-        scenario.mechanism,
-        scenario.dynamics,
-        scenario.path,
-        scenario.law,
-        scenario.q0,
-        limits=Limits(torque=scenario.torque_limits, joint_speed=scenario.joint_speed_limits),
-        duration=scenario.duration,
-        step=scenario.step,
-        correction_iterations=scenario.correction_iterations,
-        event_options=scenario.event_options,
-        options=options,
-    )
-
-
 def summary_document(result: PlanResult, scenario=None) -> dict:
     """The planner's findings as plain JSON types."""
     windows = []

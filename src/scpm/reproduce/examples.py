@@ -22,7 +22,8 @@ import numpy as np
 
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.reduced import ILL_CONDITIONED
-from scpm.io.scenario import Scenario, bundled_scenario, load_scenario, run_scenario
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import Scenario, run_scenario
 from scpm.reproduce.claims import DK_KINDS, Claim, angle_distance, direction_reversals, sign_changes
 from scpm.sc.events import DenseOutput, Event
 from scpm.sc.integrator import SimulationResult, Status

@@ -30,7 +30,7 @@ def run_chunks_distributed(sweep, chunks, address: str):
     try:
         from distributed import Client, as_completed
     except ImportError:
-        from scpm.io.scenario import ScenarioError
+        from scpm.pipeline import ScenarioError
 
         raise ScenarioError("--scheduler: Dask is not installed (pip install 'scpm[distributed]')") from None
     from scpm import _cache

@@ -51,19 +51,20 @@ import numpy as np
 
 from scpm._arrays import device_array
 from scpm._files import atomic_write_text
-from scpm.io.fields import ScenarioError, no_unknown_keys, number, numbers, positive
+from scpm.io.fields import no_unknown_keys, number, numbers, positive
 from scpm.io.scenario import (
     build_section,
     bundled_scenario,
     dynamics_from_table,
-    inverse_kinematics_branches,
     motion_from_table,
     parse_scenario,
 )
 from scpm.mechanisms import MECHANISMS
 from scpm.paths import PATHS
+from scpm.pipeline import ScenarioError
 from scpm.sc.events import EventOptions
 from scpm.sc.integrator import Status
+from scpm.sc.start import inverse_kinematics_branches
 from scpm.studies.batch import KINDS, Structure, chunk_events, simulate_chunk
 
 SECTIONS = ("mechanism", "path", "start", "motion", "events", "dynamics")
@@ -362,7 +363,7 @@ _inverse_kinematics_batch = jax.jit(jax.vmap(inverse_kinematics_branches.__wrapp
 
 
 def _start_states(prepared: list[_Prepared]) -> tuple[np.ndarray, list[str | None]]:
-    """q0 of every run (as ``scpm.io.scenario.start_state``), one compiled, vmapped IK call."""
+    """q0 of every run (as ``scpm.sc.start.start_state``), one compiled, vmapped IK call."""
     mech = _stack([p.mechanism for p in prepared])
     path = _stack([p.path for p in prepared])
     s = np.array([p.start["s"] for p in prepared])

@@ -1,0 +1,120 @@
+"""The scenario object and its runners."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from scpm.dynamics.analysis import with_dynamics
+from scpm.mechanisms import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
+from scpm.paths import Path
+from scpm.planner.plan import Limits, PlanOptions, PlanResult, plan_time_law
+from scpm.sc.events import EventOptions
+from scpm.sc.integrator import SimulationResult
+from scpm.sc.simulate import simulate
+from scpm.sc.timelaw import TimeLaw
+
+
+class ScenarioError(ValueError):
+    """Invalid scenario; the message names the field first (``section.key: reason``)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A validated scenario, ready to simulate.
+
+    Attributes
+    ----------
+    mechanism, path, law
+        Model objects (pytrees).
+    q0 : ndarray, shape (n+1,)
+        Start [s, theta_a] on the closure (see :func:`scpm.sc.start.start_state`).
+    duration, step : float
+        Time window and RK4 step [s].
+    correction_iterations : int
+        Closure projections per step (0: open loop).
+    stop_at_stationary : bool
+    event_options : EventOptions
+    name : str
+        File stem, used in titles.
+    dynamics : DynamicParameters, optional
+        Masses and inertias; with them a run computes torques and their verdicts.
+    derivatives : str
+        ``"exact"`` or ``"numerical"`` (see :func:`scpm.dynamics.analysis.trajectory_dynamics`).
+    torque_limits : ndarray, shape (n,), optional
+        Actuator torque limits [N m], for the planner.
+    joint_speed_limits : ndarray, shape (n,), optional
+        Active-joint speed limits [rad/s], for the planner.
+    plan : dict, optional
+        Keyword arguments of :class:`scpm.planner.PlanOptions`.
+    """
+
+    mechanism: Mechanism
+    path: Path
+    law: TimeLaw
+    q0: np.ndarray
+    duration: float
+    step: float
+    correction_iterations: int
+    stop_at_stationary: bool
+    event_options: EventOptions
+    name: str = "scenario"
+    dynamics: DynamicParameters | None = None
+    derivatives: str = "exact"
+    torque_limits: np.ndarray | None = None
+    joint_speed_limits: np.ndarray | None = None
+    plan: dict | None = None
+
+
+def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) -> SimulationResult:
+    """Simulate a scenario, with torques if it has dynamics; ``stop_at_stationary`` overrides the scenario's."""
+    result = simulate(
+        scenario.mechanism,
+        scenario.path,
+        scenario.law,
+        scenario.q0,
+        duration=scenario.duration,
+        step=scenario.step,
+        correction_iterations=scenario.correction_iterations,
+        stop_at_stationary=scenario.stop_at_stationary if stop_at_stationary is None else stop_at_stationary,
+        event_options=scenario.event_options,
+    )
+    if scenario.dynamics is None:
+        return result
+    return with_dynamics(
+        result,
+        scenario.mechanism,
+        scenario.dynamics,
+        scenario.path,
+        scenario.law,
+        derivatives=scenario.derivatives,
+    )
+
+
+def plan_scenario(scenario: Scenario) -> PlanResult:
+    """:func:`scpm.planner.plan_time_law` for a scenario with dynamics and torque limits.
+
+    Raises :class:`ScenarioError` when either is missing.
+    """
+    if scenario.dynamics is None:
+        raise ScenarioError("dynamics: planning needs the masses: add a [dynamics] table")
+    if scenario.torque_limits is None:
+        raise ScenarioError("limits.torque: planning needs torque limits per actuator [N m]")
+    return plan_time_law(
+        scenario.mechanism,
+        scenario.dynamics,
+        scenario.path,
+        scenario.law,
+        scenario.q0,
+        limits=Limits(torque=scenario.torque_limits, joint_speed=scenario.joint_speed_limits),
+        duration=scenario.duration,
+        step=scenario.step,
+        correction_iterations=scenario.correction_iterations,
+        event_options=scenario.event_options,
+        options=PlanOptions(**(scenario.plan or {})),
+    )
+
+
+__all__ = ["Scenario", "ScenarioError", "plan_scenario", "run_scenario"]
