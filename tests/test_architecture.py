@@ -24,15 +24,6 @@ LAYERS = [
 ]
 """Bottom to top: a module may import its own layer and the ones below it."""
 
-KNOWN_UPWARD = {
-    ("scpm.studies.distributed", "scpm.pipeline"),
-    ("scpm.studies.sweep", "scpm.io.fields"),
-    ("scpm.studies.sweep", "scpm.io.scenario"),
-    ("scpm.studies.sweep", "scpm.pipeline"),
-}
-"""Imports that still run upwards: the sweep reads its own TOML file and builds scenarios.
-This list may only shrink."""
-
 
 def _layer(module: str) -> int:
     top = module.split(".")[1]
@@ -61,8 +52,8 @@ def test_every_package_has_a_layer():
 
 
 def test_imports_point_from_geometry_up_to_the_cli():
-    upward = {(m, t) for m, t, _ in _imports() if _layer(t) > _layer(m)}
-    assert upward <= KNOWN_UPWARD, f"imports against the layers: {sorted(upward - KNOWN_UPWARD)}"
+    upward = sorted({(m, t) for m, t, _ in _imports() if _layer(t) > _layer(m)})
+    assert not upward, f"imports against the layers: {upward}"
 
 
 def test_no_module_imports_another_packages_private_names():

@@ -15,7 +15,7 @@ from PIL import Image
 
 from scpm.io.scenario import parse_scenario
 from scpm.pipeline import run_scenario
-from scpm.plotting import animation
+from scpm.plotting import animation_writers
 from scpm.plotting.animation import AnimationError, animate, check_output, plan_frames
 
 SCENARIO = """
@@ -194,7 +194,7 @@ def test_failed_render_leaves_no_file(run, tmp_path, monkeypatch):
     def broken(self):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(animation._GifSink, "close", broken)
+    monkeypatch.setattr(animation_writers.GifSink, "close", broken)
     with pytest.raises(RuntimeError, match="disk full"):
         animate(result, scenario.mechanism, scenario.path, tmp_path / "a.gif", max_frames=3, dpi=30, progress=False)
     assert list(tmp_path.iterdir()) == []

@@ -16,8 +16,10 @@ import pytest
 
 from scpm import _cache
 from scpm.io.scenario import parse_scenario
+from scpm.io.sweep_file import load_sweep, parse_sweep
+from scpm.io.sweep_output import run_sweep
+from scpm.io.sweep_table import read_table
 from scpm.pipeline import ScenarioError, run_scenario
-from scpm.studies.sweep import load_sweep, parse_sweep, read_table, run_sweep
 
 # One structure for every test (3 s at 0.01 s, chunks of 4): each compiled program is
 # built once, and kept in the persistent cache that the Dask workers and CLI share.

@@ -23,8 +23,9 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
+    from scpm.io.sweep_file import load_sweep
+    from scpm.io.sweep_output import run_sweep
     from scpm.pipeline import ScenarioError
-    from scpm.studies.sweep import load_sweep, run_sweep
 
     sweep = load_sweep(args.sweep)
     if args.workers < 1:

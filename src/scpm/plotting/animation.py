@@ -5,70 +5,35 @@ trace of the output point so far, markers at the events already passed, the time
 and, on frames within a short time of a singularity event, the event's kind written
 on the frame with the mechanism drawn in the kind's colour.
 
-Rendering is blitted: the axes, the ground link, the base joints and the path are
-drawn once; each frame restores that background and draws only the moving artists,
-updated in place with ``set_data``. GIFs are encoded with Pillow (a matplotlib
-dependency) straight from the blitted canvas, not through ``PillowWriter``, whose
-``grab_frame`` redraws the whole figure (``savefig``) on every frame, tick labels and
-all: that made ``FuncAnimation.save`` about 10x slower here. MP4 files go through
-matplotlib's ``FFMpegWriter`` (needs ``ffmpeg`` on PATH), fed the same canvas.
+:func:`animate` goes in four steps: the frame plan (:func:`plan_frames`), the scene
+(what is drawn where, from the whole run), the layout
+(:func:`scpm.plotting.animation_artists.lay_out`) and the render loop, which writes
+the frames through the writer for the file's suffix
+(:mod:`scpm.plotting.animation_writers`). Rendering is blitted: the static parts are
+drawn once; each frame restores that background and draws only the moving artists.
 Files are written under a temporary name in the target folder and renamed when
 complete.
 """
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import shutil
 import sys
 from pathlib import Path as FilePath
 
-import jax  # noqa: E402
-import matplotlib
+import jax
 import matplotlib.pyplot as plt
-import numpy as np  # noqa: E402
-from matplotlib import colors as mcolors  # noqa: E402
-from matplotlib.animation import FFMpegWriter  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
-from PIL import Image  # noqa: E402
-from tqdm import tqdm  # noqa: E402
+import numpy as np
+from tqdm import tqdm
 
 from scpm._arrays import device_array
 from scpm._files import temporary_sibling
-from scpm.mechanisms.base import Mechanism  # noqa: E402
-from scpm.paths import Path  # noqa: E402
-from scpm.plotting.figures import KIND_COLORS  # noqa: E402
-from scpm.sc.integrator import SimulationResult  # noqa: E402
-
-FORMATS = (".gif", ".mp4")
-"""File suffixes :func:`animate` writes."""
-
-LINK_COLOR = "tab:blue"
-GROUND_COLOR = "0.25"
-PATH_COLOR = "0.7"
-GRID_COLOR = "0.92"
-
-
-class AnimationError(ValueError):
-    """Invalid animation request; the message names the option first."""
-
-
-def check_output(file: str | FilePath) -> FilePath:
-    """Check that ``file`` has a suffix :func:`animate` can write (and, for MP4, that ffmpeg is there).
-
-    Raises :class:`AnimationError`; called by the CLI before the simulation runs.
-    """
-    file = FilePath(file)
-    suffix = file.suffix.lower()
-    if suffix not in FORMATS:
-        raise AnimationError(f"--out: unknown animation format {file.suffix or '(no suffix)'!r}; use .gif or .mp4")
-    if suffix == ".mp4":
-        program = matplotlib.rcParams["animation.ffmpeg_path"]
-        if shutil.which(program) is None:
-            raise AnimationError(f"--out: MP4 needs ffmpeg on PATH ({program!r} not found); write a .gif instead")
-    return file
+from scpm.mechanisms.base import Mechanism
+from scpm.paths import Path
+from scpm.plotting.animation_artists import FRAME_COLORS, LINK_COLOR, FrameArtists, lay_out
+from scpm.plotting.animation_writers import FORMATS, AnimationError, check_output, open_sink
+from scpm.plotting.figures import KIND_COLORS
+from scpm.sc.integrator import SimulationResult
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,94 +119,6 @@ def plan_frames(
     return FramePlan(times=times, fps=float(fps), current_event=current, events_passed=passed, window=window)
 
 
-def _interpolate(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
-    """Linear interpolation of time-major ``values`` (N, m) at ``times`` (F,) -> (F, m)."""
-    return np.stack([np.interp(times, t, column) for column in values.T], axis=-1)
-
-
-def _output_points(mechanism: Mechanism, x: np.ndarray) -> np.ndarray:
-    """Origin of the output frame at every row of x (N, n) -> (N, d) [m]."""
-    origin = jax.vmap(lambda row: mechanism.output_frame(row)[0])(device_array(x))
-    return np.asarray(origin, dtype=float)
-
-
-def _limits(points: np.ndarray, pad: float = 0.08) -> tuple[np.ndarray, np.ndarray]:
-    """Box (lo, hi), shape (d,) each, around all ``points`` (P, d), padded, never degenerate."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
-    span = max(float(np.max(hi - lo)), 1e-3)
-    centre = 0.5 * (lo + hi)
-    half = 0.5 * np.maximum(hi - lo, 0.25 * span) + pad * span
-    return centre - half, centre + half
-
-
-def _palette(colors) -> Image.Image:
-    """A 'P' image whose palette holds ``colors`` and their blends with white and black.
-
-    The frames are drawn in a few flat colours on white, antialiased: ramps from each
-    colour to white (and a few steps to black, for marker edges) cover nearly every
-    pixel, so that a highlight keeps its exact colour in the GIF, which a median cut of
-    one frame would not (it has never seen the highlight).
-    """
-    keys = np.array([mcolors.to_rgb(c) for c in colors])
-    ramps = [keys[:, None, :] * (1 - a)[None, :, None] + a[None, :, None] for a in [np.linspace(0.0, 1.0, 16)]]
-    ramps += [keys[:, None, :] * (1 - a)[None, :, None] for a in [np.linspace(0.2, 0.8, 4)]]
-    grays = np.repeat(np.linspace(0.0, 1.0, 32)[:, None], 3, axis=1)
-    table = np.unique(np.round(np.concatenate([r.reshape(-1, 3) for r in ramps] + [grays]) * 255).astype(np.uint8), axis=0)
-    if len(table) > 256:
-        raise AnimationError(f"internal: {len(table)} palette entries, GIF holds 256")
-    image = Image.new("P", (1, 1))
-    image.putpalette(table.ravel().tolist() + [0, 0, 0] * (256 - len(table)))
-    return image
-
-
-class _GifSink:
-    """Frames to a GIF with Pillow, all mapped to one fixed palette (steady colours)."""
-
-    def __init__(self, file: FilePath, fps: float, palette: Image.Image):
-        self.file, self.fps, self.frames, self.palette = file, fps, [], palette
-
-    def add(self, rgba: np.ndarray) -> None:
-        image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1).convert("RGB")
-        self.frames.append(image.quantize(palette=self.palette, dither=Image.Dither.NONE))
-
-    def close(self) -> None:
-        duration = max(round(1000.0 / self.fps), 10)  # [ms]; GIF counts in 10 ms
-        self.frames[0].save(self.file, format="GIF", save_all=True, append_images=self.frames[1:], duration=duration, loop=0)
-
-    def abort(self) -> None:
-        self.frames.clear()
-
-
-class _CanvasFFMpegWriter(FFMpegWriter):
-    """FFMpegWriter fed with the blitted canvas instead of a full redraw per frame."""
-
-    def grab_frame(self, **savefig_kwargs):
-        self._proc.stdin.write(self.fig.canvas.buffer_rgba())
-
-
-class _Mp4Sink:
-    def __init__(self, file: FilePath, fps: float, fig, dpi: float):
-        self.writer = _CanvasFFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
-        self.writer.setup(fig, file, dpi=dpi)
-
-    def add(self, rgba: np.ndarray) -> None:
-        self.writer.grab_frame()
-
-    def close(self) -> None:
-        self.writer.finish()
-
-    def abort(self) -> None:
-        with contextlib.suppress(Exception):  # ends ffmpeg; its error is not the one to report
-            self.writer.finish()
-
-
-def _event_caption(event) -> str:
-    """One line: kind, instant and (for an analysed DK event) the torque verdict."""
-    verdict = (event.dynamics or {}).get("torque_verdict", "")
-    text = f"{event.kind.value.replace('_', ' ')} at t = {event.t:.3f} s"
-    return text + (f", {verdict.replace('_', ' ')}" if verdict else "")
-
-
 def animate(
     result: SimulationResult,
     mechanism: Mechanism,
@@ -295,15 +172,132 @@ def animate(
     if not dpi > 0:
         raise AnimationError(f"--dpi: must be positive, got {dpi}")
     plan = plan_frames(result, fps=fps, speed=speed, max_frames=max_frames, highlight=highlight)
+    scene = _scene(result, mechanism, path, plan.times)
+    artists = lay_out(
+        dim=scene.dim,
+        lo=scene.lo,
+        hi=scene.hi,
+        dpi=dpi,
+        path_points=scene.path_points,
+        ground=[scene.frames[0][j] for j in scene.ground],
+        base_joints=scene.base_joints,
+        first_links=[scene.frames[0][j] for j in scene.moving],
+        first_point=scene.trace_at[:1],
+        kinds=list(dict.fromkeys(e.kind.value for e in result.events)),
+        title=f"{title or 'SC trajectory'}  (played at {speed:g}x real time)",
+    )
+    try:
+        _save(file, artists, scene, plan, result.events, dpi=dpi, progress=progress)
+    finally:
+        plt.close(artists.fig)
+    return file
+
+
+def _save(file: FilePath, artists: FrameArtists, scene: _Scene, plan: FramePlan, events, *, dpi: float, progress: bool):
+    """Render every frame into the writer for ``file``'s suffix, under a temporary name
+    renamed to ``file`` when complete; on any error nothing is left behind."""
+    file.parent.mkdir(parents=True, exist_ok=True)
+    # Same folder (so the rename is atomic), same suffix (ffmpeg picks the format from
+    # it); the writer creates the file, with the usual permissions.
+    tmp = temporary_sibling(file)
+    sink = None
+    try:
+        sink = open_sink(tmp, plan.fps, artists.fig, dpi, FRAME_COLORS)
+        artists.fig.canvas.draw()
+        background = artists.fig.canvas.copy_from_bbox(artists.fig.bbox)
+        bar = tqdm(
+            total=len(plan.times), desc=f"rendering {file.name}", unit="frame", file=sys.stderr, disable=not progress, leave=True
+        )
+        with bar:
+            for k in range(len(plan.times)):
+                _draw_frame(artists, scene, plan, events, k)
+                sink.add(artists.blit(background))
+                bar.update()
+            sink.close()
+        tmp.replace(file)
+    except BaseException:
+        if sink is not None:
+            sink.abort()
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _draw_frame(artists: FrameArtists, scene: _Scene, plan: FramePlan, events, k: int) -> None:
+    """Set the animated artists to frame ``k``: the mechanism, the trace so far, the
+    events passed, the time, and the highlight of the current event."""
+    past = scene.event_order[: plan.events_passed[k]]
+    current = plan.current_event[k]
+    color = KIND_COLORS[events[current].kind.value] if current >= 0 else LINK_COLOR
+    artists.draw(
+        links=[scene.frames[k][j] for j in scene.moving],
+        trace=np.concatenate([scene.trace[: scene.sample_index[k]], scene.trace_at[k : k + 1]]),
+        output_point=scene.trace_at[k : k + 1],
+        events={kind: scene.event_points[past][scene.event_kinds[past] == kind] for kind in artists.event_markers},
+        color=color,
+        highlighted=current >= 0,
+        time_label=f"t = {plan.times[k]:.2f} s",
+        caption=_event_caption(events[current]) if current >= 0 else "",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class _Scene:
+    """What an animation draws, in drawing coordinates (d = 2 or 3) [m].
+
+    Attributes
+    ----------
+    frames : list
+        Per frame, the mechanism's polylines, (points, d) each.
+    trace : ndarray, shape (N, d)
+        The output point at every sample of the run.
+    trace_at : ndarray, shape (F, d)
+        The output point at every frame time.
+    sample_index : ndarray of int, shape (F,)
+        Samples at or before each frame time (the trace drawn so far).
+    path_points : ndarray, shape (200, d)
+        The path over the range of s covered.
+    lo, hi : ndarray, shape (d,)
+        The box drawn.
+    ground, moving : list of int
+        Polylines that never move (drawn once) and the others.
+    base_joints : ndarray, shape (J, d)
+        Points that never move.
+    event_points : ndarray, shape (E, d)
+        The output point at each event.
+    event_kinds : ndarray of str, shape (E,)
+    event_order : ndarray of int, shape (E,)
+        Events in time order.
+    """
+
+    frames: list
+    trace: np.ndarray
+    trace_at: np.ndarray
+    sample_index: np.ndarray
+    path_points: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    ground: list
+    moving: list
+    base_joints: np.ndarray
+    event_points: np.ndarray
+    event_kinds: np.ndarray
+    event_order: np.ndarray
+
+    @property
+    def dim(self) -> int:
+        return self.trace.shape[1]
+
+
+def _scene(result: SimulationResult, mechanism: Mechanism, path: Path, times: np.ndarray) -> _Scene:
+    """The mechanism at the frame ``times`` (F,), the trace, the path, the box and the ground."""
     t = result.t
-    x = _interpolate(t, np.asarray(result["x"], dtype=float), plan.times)
-    theta = _interpolate(t, np.asarray(result["theta_a"], dtype=float), plan.times)
-    frames = [[np.asarray(p, dtype=float) for p in mechanism.link_polylines(x[k], theta[k])] for k in range(len(plan.times))]
+    x = _interpolate(t, np.asarray(result["x"], dtype=float), times)
+    theta = _interpolate(t, np.asarray(result["theta_a"], dtype=float), times)
+    frames = [[np.asarray(p, dtype=float) for p in mechanism.link_polylines(x[k], theta[k])] for k in range(len(times))]
     dim = frames[0][0].shape[1]
     if dim not in (2, 3):
         raise AnimationError(f"mechanism: link_polylines gives {dim}-D points; only 2-D and 3-D can be drawn")
     trace = _output_points(mechanism, np.asarray(result["x"], dtype=float))[:, :dim]
-    trace_at = _interpolate(t, trace, plan.times)
     s = np.asarray(result["s"], dtype=float)
     s_grid = np.linspace(s.min(), s.max(), 200)
     path_points = _output_points(mechanism, np.asarray(jax.vmap(path.point)(device_array(s_grid))))[:, :dim]
@@ -315,156 +309,57 @@ def animate(
     rows = np.unique(np.linspace(0, len(t) - 1, min(len(t), 2000)).astype(int))
     probe = [[np.asarray(p, dtype=float) for p in mechanism.link_polylines(result["x"][k], result["theta_a"][k])] for k in rows]
     stacked = [np.stack([f[j] for f in frames + probe]) for j in range(len(frames[0]))]
-    all_points = np.concatenate([p.reshape(-1, dim) for p in stacked] + [trace, path_points])
-    lo, hi = _limits(all_points)
+    lo, hi = _limits(np.concatenate([p.reshape(-1, dim) for p in stacked] + [trace, path_points]))
     tol = 1e-9 * float(np.max(hi - lo))
     fixed = [np.ptp(p, axis=0).max(axis=-1) <= tol for p in stacked]  # (points,) per polyline
-    ground = [j for j, f in enumerate(fixed) if f.all()]
-    moving = [j for j, f in enumerate(fixed) if not f.all()]
-    base_joints = np.unique(np.round(np.concatenate([frames[0][j][f] for j, f in enumerate(fixed)]), 12), axis=0)
 
-    fig, ax = _figure(dim, lo, hi, dpi)
-    _plot(ax, path_points, "--", color=PATH_COLOR, lw=1, label="path x = g(s)")
-    for j in ground:
-        _plot(
-            ax, frames[0][j], "-", color=GROUND_COLOR, lw=2.5, solid_capstyle="round", label="ground" if j == ground[0] else None
-        )
-    if len(base_joints):
-        _plot(ax, base_joints, "^", color=GROUND_COLOR, ms=8, mec="k", label="base joint", ls="none")
-
-    animated = {"animated": True}  # left out of the background, drawn per frame
-    trace_line = _plot(ax, trace_at[:1], "-", color="k", lw=1.2, label="output point trace", **animated)[0]
-    kinds = list(dict.fromkeys(e.kind.value for e in result.events))
-    event_markers = {
-        kind: _plot(
-            ax,
-            np.zeros((0, dim)),
-            "o",
-            color=KIND_COLORS[kind],
-            ms=6,
-            mec="k",
-            mew=0.5,
-            ls="none",
-            label=kind.replace("_", " "),
-            **animated,
-        )[0]
-        for kind in kinds
-    }
-    links = [_plot(ax, frames[0][j], "-o", color=LINK_COLOR, lw=2, ms=4, mfc="white", **animated)[0] for j in moving]
-    output_dot = _plot(ax, trace_at[:1], "o", color="k", ms=3.5, **animated)[0]
-    # Time and event caption sit above the axes, where they never hide the mechanism.
-    info_y = ax.get_position().y1 + 0.1 / fig.get_figheight()
-    time_text = fig.text(ax.get_position().x0, info_y, "", va="bottom", ha="left", fontsize=10, **animated)
-    event_text = fig.text(ax.get_position().x1, info_y, "", va="bottom", ha="right", fontsize=9, fontweight="bold", **animated)
-    handles = ax.get_legend_handles_labels()
-    handles[0].insert(0, Line2D([], [], color=LINK_COLOR, lw=2, marker="o", ms=4, mfc="white"))
-    handles[1].insert(0, "links")
-    fig.legend(*handles, loc="lower center", ncol=min(len(handles[1]), 4), fontsize=8, frameon=False)
-    fig.suptitle(
-        f"{title or 'SC trajectory'}  (played at {speed:g}x real time)", fontsize=10, y=1 - 0.08 / fig.get_figheight(), va="top"
-    )
-    dynamic = [trace_line, *event_markers.values(), *links, output_dot, time_text, event_text]
-
-    if result.events:
-        event_points = _output_points(mechanism, np.array([e.x for e in result.events], dtype=float))[:, :dim]
+    events = result.events
+    if events:
+        event_points = _output_points(mechanism, np.array([e.x for e in events], dtype=float))[:, :dim]
     else:
         event_points = np.zeros((0, dim))
-    event_kinds = np.array([e.kind.value for e in result.events])
-    order = np.argsort([e.t for e in result.events], kind="stable")
-
-    file.parent.mkdir(parents=True, exist_ok=True)
-    # Same folder (so the rename is atomic), same suffix (ffmpeg picks the format from
-    # it); the writer creates the file, with the usual permissions.
-    tmp = temporary_sibling(file)
-    sink = None
-    try:
-        colors = [LINK_COLOR, GROUND_COLOR, PATH_COLOR, GRID_COLOR, "k", *KIND_COLORS.values()]
-        sink = _GifSink(tmp, plan.fps, _palette(colors)) if file.suffix.lower() == ".gif" else _Mp4Sink(tmp, plan.fps, fig, dpi)
-        fig.canvas.draw()
-        background = fig.canvas.copy_from_bbox(fig.bbox)
-        sample_index = np.searchsorted(t, plan.times, side="right")
-        bar = tqdm(
-            total=len(plan.times), desc=f"rendering {file.name}", unit="frame", file=sys.stderr, disable=not progress, leave=True
-        )
-        with bar:
-            for k in range(len(plan.times)):
-                past = order[: plan.events_passed[k]]
-                so_far = np.concatenate([trace[: sample_index[k]], trace_at[k : k + 1]])
-                _set_points(trace_line, so_far)
-                for kind, marker in event_markers.items():
-                    _set_points(marker, event_points[past][event_kinds[past] == kind])
-                current = plan.current_event[k]
-                color = KIND_COLORS[result.events[current].kind.value] if current >= 0 else LINK_COLOR
-                for line, j in zip(links, moving):
-                    _set_points(line, frames[k][j])
-                    line.set_color(color)
-                    line.set_linewidth(3.0 if current >= 0 else 2.0)
-                _set_points(output_dot, trace_at[k : k + 1])
-                time_text.set_text(f"t = {plan.times[k]:.2f} s")
-                event_text.set_text(_event_caption(result.events[current]) if current >= 0 else "")
-                event_text.set_color(color)
-                event_text.set_visible(current >= 0)
-                fig.canvas.restore_region(background)
-                for artist in dynamic:
-                    fig.draw_artist(artist)
-                sink.add(np.asarray(fig.canvas.buffer_rgba()))
-                bar.update()
-            sink.close()
-        tmp.replace(file)
-    except BaseException:
-        if sink is not None:
-            sink.abort()
-        tmp.unlink(missing_ok=True)
-        raise
-    finally:
-        plt.close(fig)
-    return file
+    return _Scene(
+        frames=frames,
+        trace=trace,
+        trace_at=_interpolate(t, trace, times),
+        sample_index=np.searchsorted(t, times, side="right"),
+        path_points=path_points,
+        lo=lo,
+        hi=hi,
+        ground=[j for j, f in enumerate(fixed) if f.all()],
+        moving=[j for j, f in enumerate(fixed) if not f.all()],
+        base_joints=np.unique(np.round(np.concatenate([frames[0][j][f] for j, f in enumerate(fixed)]), 12), axis=0),
+        event_points=event_points,
+        event_kinds=np.array([e.kind.value for e in events]),
+        event_order=np.argsort([e.t for e in events], kind="stable"),
+    )
 
 
-def _plot(ax, points: np.ndarray, *args, **kwargs) -> list:
-    """``ax.plot`` of points (P, 2) or (P, 3) [m], in the axes' own dimension."""
-    return ax.plot(*points.T, *args, **kwargs)
+def _interpolate(t: np.ndarray, values: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Linear interpolation of time-major ``values`` (N, m) at ``times`` (F,) -> (F, m)."""
+    return np.stack([np.interp(times, t, column) for column in values.T], axis=-1)
 
 
-def _set_points(line, points: np.ndarray) -> None:
-    if points.shape[1] == 3:
-        line.set_data_3d(points[:, 0], points[:, 1], points[:, 2])
-    else:
-        line.set_data(points[:, 0], points[:, 1])
+def _output_points(mechanism: Mechanism, x: np.ndarray) -> np.ndarray:
+    """Origin of the output frame at every row of x (N, n) -> (N, d) [m]."""
+    origin = jax.vmap(lambda row: mechanism.output_frame(row)[0])(device_array(x))
+    return np.asarray(origin, dtype=float)
 
 
-def _figure(dim: int, lo: np.ndarray, hi: np.ndarray, dpi: float):
-    """Figure and axes with fixed limits, equal aspect and labelled axes [m]."""
-    width = 6.4  # [in]
-    if dim == 3:
-        fig = plt.figure(figsize=(width, 6.0), dpi=dpi)
-        ax = fig.add_axes((0.04, 0.12, 0.92, 0.78), projection="3d")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo))
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
-            axis.set_major_locator(MaxNLocator(4))  # a short side of the box has room for few labels
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-        return fig, ax
-    left, right, bottom, top = 0.8, 0.25, 0.95, 0.7  # [in] margins around the axes
-    box_w = width - left - right
-    span = hi - lo
-    box_h = float(np.clip(box_w * span[1] / span[0], 2.2, 5.5))
-    # Widen the smaller range so that the box is filled at equal aspect.
-    scale = max(span[0] / box_w, span[1] / box_h)
+def _limits(points: np.ndarray, pad: float = 0.08) -> tuple[np.ndarray, np.ndarray]:
+    """Box (lo, hi), shape (d,) each, around all ``points`` (P, d), padded, never degenerate."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = max(float(np.max(hi - lo)), 1e-3)
     centre = 0.5 * (lo + hi)
-    half = 0.5 * scale * np.array([box_w, box_h])
-    height = box_h + bottom + top
-    # Even pixel sizes: h264 needs them, and GIF frames keep the size asked for.
-    fig = plt.figure(figsize=(2 * round(width * dpi / 2) / dpi, 2 * round(height * dpi / 2) / dpi), dpi=dpi)
-    ax = fig.add_axes((left / width, bottom / height, box_w / width, box_h / height))
-    ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
-    ax.set_ylim(centre[1] - half[1], centre[1] + half[1])
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(True, color=GRID_COLOR, lw=0.6)
-    return fig, ax
+    half = 0.5 * np.maximum(hi - lo, 0.25 * span) + pad * span
+    return centre - half, centre + half
+
+
+def _event_caption(event) -> str:
+    """One line: kind, instant and (for an analysed DK event) the torque verdict."""
+    verdict = (event.dynamics or {}).get("torque_verdict", "")
+    text = f"{event.kind.value.replace('_', ' ')} at t = {event.t:.3f} s"
+    return text + (f", {verdict.replace('_', ' ')}" if verdict else "")
+
+
+__all__ = ["FORMATS", "AnimationError", "FramePlan", "animate", "check_output", "plan_frames"]

@@ -51,10 +51,33 @@ def start_state(mechanism: Mechanism, path: Path, s: float, *, theta_a=None, wor
     StartStateError
         x = g(s) out of reach, or angles / modes that match no solution.
     """
-    n = mechanism.n
-    x, margin, branch_plus, branch_minus = (
-        np.asarray(v) for v in inverse_kinematics_branches(mechanism, path, device_array(float(s)))
-    )
+    branches = (np.asarray(v) for v in inverse_kinematics_branches(mechanism, path, device_array(float(s))))
+    theta = start_angles(*branches, s=s, theta_a=theta_a, working_mode=working_mode)
+    return np.concatenate([[s], theta])
+
+
+def start_angles(x, margin, branch_plus, branch_minus, *, s: float, theta_a=None, working_mode=None) -> np.ndarray:
+    """theta_a of the start on the closure, shape (n,), from the output of :func:`inverse_kinematics_branches`.
+
+    The acceptance rule of :func:`start_state`, for callers that compute the branches
+    of many starts at once (``jax.vmap(inverse_kinematics_branches)``) and pass each
+    start's slice here.
+
+    Parameters
+    ----------
+    x, margin, branch_plus, branch_minus : ndarray, shape (n,)
+        x = g(s) [m], the reach margins and both IK branches [rad] at the start.
+    s : float
+        Path parameter of the start (named in the messages).
+    theta_a, working_mode
+        As for :func:`start_state`: exactly one of them.
+
+    Raises
+    ------
+    StartStateError
+        x out of reach, or angles / modes that match no solution.
+    """
+    n = np.shape(branch_plus)[0]
     for leg in np.nonzero(~(margin >= 0))[0]:
         raise StartStateError(
             "s",
@@ -66,21 +89,19 @@ def start_state(mechanism: Mechanism, path: Path, s: float, *, theta_a=None, wor
         modes = np.asarray(working_mode)
         if modes.shape != (n,) or not np.all(np.isin(modes, (-1, 1))):
             raise StartStateError("working_mode", f"expected {n} values, each +1 or -1, got {working_mode!r}")
-        theta = np.where(modes > 0, branch_plus, branch_minus)
-    else:
-        wanted = np.asarray(theta_a, dtype=float)
-        if wanted.shape != (n,):
-            raise StartStateError("theta_a", f"expected {n} angles, got {theta_a!r}")
-        gaps = [np.abs(np.angle(np.exp(1j * (branch - wanted)))) for branch in (branch_plus, branch_minus)]
-        theta = np.where(gaps[0] <= gaps[1], branch_plus, branch_minus)
-        for leg in np.nonzero(np.minimum(*gaps) > ANGLE_MATCH)[0]:
-            raise StartStateError(
-                "theta_a",
-                f"angle {wanted[leg]:.6g} rad of sub-chain {leg + 1} is no inverse-kinematics solution "
-                f"at s = {s} (nearest: {theta[leg]:.6g} rad)",
-            )
-        theta = wanted + np.angle(np.exp(1j * (theta - wanted)))
-    return np.concatenate([[s], theta])
+        return np.where(modes > 0, branch_plus, branch_minus)
+    wanted = np.asarray(theta_a, dtype=float)
+    if wanted.shape != (n,):
+        raise StartStateError("theta_a", f"expected {n} angles, got {theta_a!r}")
+    gaps = [np.abs(np.angle(np.exp(1j * (branch - wanted)))) for branch in (branch_plus, branch_minus)]
+    theta = np.where(gaps[0] <= gaps[1], branch_plus, branch_minus)
+    for leg in np.nonzero(np.minimum(*gaps) > ANGLE_MATCH)[0]:
+        raise StartStateError(
+            "theta_a",
+            f"angle {wanted[leg]:.6g} rad of sub-chain {leg + 1} is no inverse-kinematics solution "
+            f"at s = {s} (nearest: {theta[leg]:.6g} rad)",
+        )
+    return wanted + np.angle(np.exp(1j * (theta - wanted)))
 
 
-__all__ = ["ANGLE_MATCH", "StartStateError", "inverse_kinematics_branches", "start_state"]
+__all__ = ["ANGLE_MATCH", "StartStateError", "inverse_kinematics_branches", "start_angles", "start_state"]

@@ -1,0 +1,74 @@
+"""Where the chunks of a sweep are computed: in this thread, in threads, or on a Dask cluster.
+
+Every backend calls the same pure function :func:`scpm.pipeline.sweep.run_chunk`
+(sweep, chunk index), so the rows are identical whichever computes them. On a
+``dask.distributed`` cluster each chunk is one task; a worker lost mid-task is Dask's
+to reschedule (its tasks run again elsewhere). Dask is optional: ``pip install
+scpm[distributed]``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Iterator
+from concurrent.futures import ThreadPoolExecutor, as_completed
+
+from scpm import _cache
+from scpm.pipeline.scenario import ScenarioError
+from scpm.pipeline.sweep import SweepPlan, run_chunk
+
+
+def compute_chunks(
+    sweep: SweepPlan, chunks: Iterable[int], *, scheduler: str | None = None, workers: int = 1
+) -> Iterator[tuple[int, list[dict]]]:
+    """Yield (chunk index, rows) of each of ``chunks`` as it finishes.
+
+    Parameters
+    ----------
+    sweep : SweepPlan
+    chunks : iterable of int
+        Chunk indices to compute.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:port``); the chunks run there as tasks.
+    workers : int
+        Without ``scheduler``: chunks computed at once, in threads of this process (1:
+        one after the other, in run order).
+    """
+    if scheduler:
+        yield from _on_cluster(sweep, chunks, scheduler)
+    elif workers > 1:
+        # XLA runs with the GIL released: threads put both cores to work on two chunks.
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_chunk, sweep, i): i for i in chunks}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+    else:
+        for index in chunks:
+            yield index, run_chunk(sweep, index)
+
+
+def _task(sweep: SweepPlan, index: int, cache_folder: str | None) -> list[dict]:
+    # Workers are separate processes: they share the client's compilation caches, so
+    # only the first process to need a program compiles it.
+    if cache_folder and _cache._folder is None:
+        _cache.enable(cache_folder)
+    return run_chunk(sweep, index)
+
+
+def _on_cluster(sweep: SweepPlan, chunks: Iterable[int], address: str) -> Iterator[tuple[int, list[dict]]]:
+    """Yield (chunk index, rows) as the chunks finish on the Dask cluster at ``address``."""
+    try:
+        from distributed import Client
+        from distributed import as_completed as finished
+    except ImportError:
+        raise ScenarioError("--scheduler: Dask is not installed (pip install 'scpm[distributed]')") from None
+    folder = None if _cache._folder is None else os.fspath(_cache._folder)
+    with Client(address, timeout="30s") as client:
+        futures = {
+            client.submit(_task, sweep, i, folder, key=f"scpm-{sweep.fingerprint}-chunk-{i}", retries=2): i for i in chunks
+        }
+        for future in finished(futures):
+            yield futures[future], future.result()
+
+
+__all__ = ["compute_chunks"]

@@ -1,0 +1,211 @@
+"""Summary rows of sweep runs: a group of runs of one structure as one compiled batch.
+
+The runs of a group share their static structure (:class:`scpm.studies.batch.Structure`
+and the pytree layout of their model objects). Their start states come from one
+compiled, vmapped inverse-kinematics call, accepted by the rule of
+:func:`scpm.sc.start.start_state`; the runs that start are simulated together by
+:func:`scpm.studies.batch.simulate_chunk` and :func:`scpm.studies.batch.chunk_events`,
+and each is reduced to one row of :data:`COLUMNS`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import numpy as np
+
+from scpm._arrays import device_array
+from scpm._cache import cached_jit
+from scpm.mechanisms import Mechanism
+from scpm.mechanisms.inertia import DynamicParameters
+from scpm.paths import Path
+from scpm.sc.integrator import Status
+from scpm.sc.start import StartStateError, inverse_kinematics_branches, start_angles
+from scpm.sc.timelaw import TimeLaw
+from scpm.studies.batch import KINDS, Structure, chunk_events, simulate_chunk
+
+COLUMNS = (
+    ["run", "status", "error", "n_samples", "t_end"]
+    + [f"n_{kind}" for kind in KINDS]
+    + [
+        "n_events",
+        "n_torque_consistent",
+        "n_torque_infeasible",
+        "n_torque_undetermined",
+        "peak_tau",
+        "t_peak_tau",
+        "min_cond",
+        "max_cond",
+        "max_residual",
+    ]
+)
+"""Summary columns after the parameter columns; ``status`` is ``completed``,
+``stationary_point``, ``non_finite`` or ``error``; ``peak_tau`` = max |tau_i| over the
+run [N m] (empty without dynamics); cond = cond(D_x f) over the samples."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepRun:
+    """One run of a sweep, set up: its model objects, its start and its step.
+
+    Attributes
+    ----------
+    mechanism, path, law
+        Model objects (pytrees).
+    dynamics : DynamicParameters or None
+        Masses and inertias; with them the run's torques and verdicts are computed.
+    s : float
+        Path parameter of the start.
+    step : float
+        RK4 step [s].
+    structure : Structure
+        What the run shares with the others of its compiled batch.
+    theta_a : ndarray, shape (n,), optional
+        Start angles [rad], or instead
+    working_mode : ndarray of +1/-1, shape (n,), optional
+        the inverse-kinematics branch per sub-chain (see :func:`scpm.sc.start.start_state`).
+    """
+
+    mechanism: Mechanism
+    path: Path
+    law: TimeLaw
+    dynamics: DynamicParameters | None
+    s: float
+    step: float
+    structure: Structure
+    theta_a: np.ndarray | None = None
+    working_mode: np.ndarray | None = None
+
+
+def empty_row(run: int) -> dict:
+    """A row of :data:`COLUMNS` with every value empty but ``run``."""
+    row: dict[str, Any] = {c: "" for c in COLUMNS}
+    row["run"] = run
+    return row
+
+
+def error_row(run: int, message: str) -> dict:
+    """The row of a run that could not be set up or started."""
+    row = empty_row(run)
+    row.update(status="error", error=message)
+    return row
+
+
+def _stack(trees: list):
+    """Stack pytrees of identical structure leaf by leaf (NumPy), leading axis = run."""
+    return jax.tree_util.tree_map(lambda *leaves: np.stack([np.asarray(v) for v in leaves]), *trees)
+
+
+@cached_jit
+def inverse_kinematics_of_runs(mechanism: Mechanism, path: Path, s):
+    """:func:`scpm.sc.start.inverse_kinematics_branches` of B runs in one call.
+
+    ``mechanism`` and ``path`` are stacked pytrees (leading axis = run), ``s`` has shape
+    (B,); returns x, the reach margins and both IK branches, shape (B, n) each.
+    """
+    return jax.vmap(inverse_kinematics_branches)(mechanism, path, s)
+
+
+def start_states(runs: list[SweepRun]) -> tuple[np.ndarray, list[StartStateError | None]]:
+    """q0 = [s, theta_a] of every run, shape (B, n+1), as :func:`scpm.sc.start.start_state` gives it.
+
+    Returns the start states and, per run, None or the :class:`StartStateError` that
+    refuses its start (its row of q0 is then zero).
+    """
+    s = np.array([run.s for run in runs])
+    branches = inverse_kinematics_of_runs(
+        _stack([run.mechanism for run in runs]), _stack([run.path for run in runs]), device_array(s)
+    )
+    x, margin, branch_plus, branch_minus = (np.asarray(v) for v in branches)
+    q0 = np.zeros((len(runs), branch_plus.shape[1] + 1))
+    errors: list[StartStateError | None] = [None] * len(runs)
+    for i, run in enumerate(runs):
+        try:
+            theta = start_angles(
+                x[i], margin[i], branch_plus[i], branch_minus[i], s=run.s, theta_a=run.theta_a, working_mode=run.working_mode
+            )
+        except StartStateError as exc:
+            errors[i] = exc
+            continue
+        q0[i] = np.concatenate([[run.s], theta])
+    return q0, errors
+
+
+def summary_rows(runs: list[SweepRun], q0: np.ndarray, run_ids: list[int], *, size: int) -> list[dict]:
+    """Simulate runs of one structure from their start states ``q0`` (B, n+1) and summarise each.
+
+    The batch is padded to ``size`` runs with copies of the last one, so that every
+    group of a sweep compiles to the same shapes. Returns one row of :data:`COLUMNS`
+    per run, in order, its ``run`` taken from ``run_ids``.
+    """
+    structure = runs[0].structure
+    models, dynamics, step, out = _simulate_padded(runs, q0, structure, size)
+    events = chunk_events(models, out["q"], out["measures"], out["n_valid"], out["status"], step, structure, dynamics)
+    return [_summary_row(run, out, i, events[i], step[i], structure.with_dynamics) for i, run in enumerate(run_ids)]
+
+
+def _simulate_padded(runs: list[SweepRun], q0: np.ndarray, structure: Structure, size: int):
+    """:func:`simulate_chunk` of the runs padded to ``size``; the models, dynamics, steps
+    and outputs of the real runs only (leading axis = run)."""
+    count = len(runs)
+    padded = runs + [runs[-1]] * (size - count)
+    q0 = np.concatenate([q0, np.repeat(q0[-1:], size - count, axis=0)])
+    models = tuple(_stack([getattr(run, name) for run in padded]) for name in ("mechanism", "path", "law"))
+    dynamics = _stack([run.dynamics for run in padded]) if structure.with_dynamics else None
+    step = np.array([run.step for run in padded])
+    out = simulate_chunk(
+        *models,
+        dynamics,
+        device_array(q0),
+        device_array(step),
+        n_steps=structure.n_steps,
+        correction_iterations=structure.correction_iterations,
+        stop_at_stationary=structure.stop_at_stationary,
+    )
+    out = {k: np.asarray(v)[:count] for k, v in out.items()}
+    models = jax.tree_util.tree_map(lambda leaf: leaf[:count], models)
+    dynamics = None if dynamics is None else jax.tree_util.tree_map(lambda leaf: leaf[:count], dynamics)
+    return models, dynamics, step[:count], out
+
+
+def _summary_row(run: int, out: dict, i: int, events: list[dict], step: float, with_dynamics: bool) -> dict:
+    """Row of run ``i`` of the batch outputs ``out`` and its ``events`` (from :func:`chunk_events`)."""
+    row = empty_row(run)
+    status = Status(int(out["status"][i]))
+    row.update(
+        status=status.name.lower(),
+        n_samples=int(out["n_valid"][i]),
+        t_end=float((out["n_valid"][i] - 1) * step),
+        min_cond=float(out["min_cond"][i]),
+        max_cond=float(out["max_cond"][i]),
+        max_residual=float(out["max_residual"][i]),
+    )
+    if status == Status.NON_FINITE:
+        row["error"] = "the state became non-finite; the summary covers the finite samples"
+    kinds = [e["kind"] for e in events]
+    for kind in KINDS:
+        row[f"n_{kind}"] = kinds.count(kind)
+    row["n_events"] = len(kinds)
+    if with_dynamics:
+        verdicts = [e.get("torque_verdict") for e in events]
+        row.update(
+            n_torque_consistent=verdicts.count("torque_consistent"),
+            n_torque_infeasible=verdicts.count("torque_infeasible"),
+            n_torque_undetermined=verdicts.count("torque_undetermined"),
+            peak_tau=float(out["peak_tau"][i]),
+            t_peak_tau=float(out["t_peak_tau"][i]),
+        )
+    return row
+
+
+__all__ = [
+    "COLUMNS",
+    "SweepRun",
+    "empty_row",
+    "error_row",
+    "inverse_kinematics_of_runs",
+    "start_states",
+    "summary_rows",
+]
