@@ -16,25 +16,22 @@ compilation, with medians over ``--repeats`` runs, per state:
     (b), ``chain_state`` alone, both fused in one program, and (a).
 
 A short profile follows at the big batch: the building blocks of the reduced solve
-(the generalized forces of both legs by autodiff, the closure blocks by ``jacfwd``,
-the 2x2 SVD and the 1x1 solves, which XLA:CPU runs as LAPACK calls, one per matrix),
-and a what-if section: benchmark-local re-implementations of the same equations (not
-scpm's code) with the 2x2 SVD in closed form and the 1x1 solves as divisions, batched by
-``vmap`` and run one state per native loop step by ``lax.map``, checked against scpm.
+(the generalized forces of both legs by autodiff, the closure blocks by ``jacfwd``) and,
+for comparison, the LAPACK routes (``jnp.linalg.svd``, ``jnp.linalg.solve``) that the
+reduced solve avoids with the unrolled small-matrix routines of ``scpm._linalg``; the
+count of LAPACK calls left in its lowered program closes it.
 
 Optionally, when ``import pinocchio`` works (PyPI package ``pin``; not a dependency of
-scpm), the same five-bar is built as two serial 2R chains in one Pinocchio model (two
-branches from the base): the elbow point mass on the arm, half the output mass at each
-rod's end, massless links, no gravity. The torques come from Pinocchio's ``rnea``
-for the open chains, d = M(phi) phi'' + c, and the closure projection
-d = S tau + C^T lambda, with C = [J_tip1, -J_tip2] the tips' xy Jacobians and S the
-selection of the two actuated joints: a 4x4 solve per state, independent of scpm's
-reduced equations. Joint states (phi, phi', phi'') are scpm's ``chain_state``. It is
-timed (i) as a Python loop per state (``rnea`` + ``computeJointJacobians`` +
-``getFrameJacobian`` x2; the 4x4 solves batched in NumPy after the loop) and (ii) batched
-(``rneaInParallel`` on one thread, the tips' Jacobians in closed form and the solves in
-vectorized NumPy). The torques must agree with scpm's to 1e-8 (relative, per state)
-where cond(D_x f) < 100.
+scpm), the same five-bar is built in Pinocchio (``benchmarks/pinocchio_model.py``: two
+serial 2R chains from the base, half the output mass at each rod's tip, the closure by
+multipliers: a 4x4 solve per state, independent of scpm's reduced equations) and
+evaluated at scpm's joint states (``chain_state``). It is timed (i) as a Python loop
+per state (``rnea`` + ``computeJointJacobians`` + ``getFrameJacobian`` x2; the 4x4
+solves batched in NumPy after the loop) and (ii) batched (``rneaInParallel`` on one
+thread, the tips' Jacobians in closed form and the solves in vectorized NumPy). The
+torques must agree with scpm's to 1e-8 (relative, per state) where cond(D_x f) < 100;
+``tests/dynamics/test_pinocchio.py`` asserts the same, tighter, for the five-bar and
+the 3-RRR.
 
 Usage::
 
@@ -60,12 +57,11 @@ import numpy as np
 
 import scpm  # noqa: F401  (float64, XLA flags)
 from scpm.dynamics.analysis import trajectory_dynamics
-from scpm.dynamics.kinematics import chain_state, closure_partition, joint_coordinates
+from scpm.dynamics.kinematics import chain_state, closure_partition
 from scpm.dynamics.lagrangian import chain_energy, generalized_forces
-from scpm.dynamics.reduced import RCOND, reduced_dynamics
+from scpm.dynamics.reduced import reduced_dynamics
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import run_scenario
-from scpm.sc.integrator import velocity
 
 TARGET_US = 1.0
 """Target cost of the torques at one state [us]."""
@@ -75,9 +71,6 @@ REGULAR_COND = 100.0
 
 AGREEMENT_TOL = 1e-8
 """Largest relative torque difference scpm vs Pinocchio at regular states."""
-
-SLOW_STATES = 10_000
-"""States for the slowest what-if row."""
 
 STATE_KEYS = ("x", "dx", "ddx", "phi", "dphi", "ddphi")
 
@@ -124,97 +117,21 @@ def print_table(rows, title):
         )
 
 
-# -- Pinocchio model of the same five-bar ------------------------------------------------
-def pinocchio_model(pin, mech, params):
-    """Two serial 2R chains (two branches from the base), bodies from scpm's parameters."""
-    if not params.planar or not params.distribute_output:
-        raise ValueError("the Pinocchio model covers planar mechanisms with a distributed output")
-    a, l, m = (np.asarray(v) for v in (mech.a, mech.l, mech.m))
-    base = [np.array([a[0], 0.0, 0.0]), np.array([-a[1], 0.0, 0.0])]
-    chains = params.chains
-    mass, offset, inertia = (np.asarray(v) for v in (chains.mass, chains.offset, chains.inertia))
-    out_share = float(np.asarray(params.output.mass)) / mech.n
-    if float(np.asarray(params.output.inertia)) != 0.0 or np.any(np.asarray(params.output.offset) != 0.0):
-        raise ValueError("the Pinocchio model takes a point output body")
-    model = pin.Model()
-    tips = []
-    for i in range(mech.n):
-        j1 = model.addJoint(0, pin.JointModelRZ(), pin.SE3(np.eye(3), base[i]), f"arm{i + 1}")
-        j2 = model.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([l[i], 0.0, 0.0])), f"rod{i + 1}")
-        joints = (j1, j2)
-        for b, link in enumerate(chains.link):
-            if mass[i, b] == 0.0 and inertia[i, b] == 0.0:
-                continue
-            lever = np.array([offset[i, b, 0], offset[i, b, 1], 0.0])
-            body = pin.Inertia(float(mass[i, b]), lever, np.diag([0.0, 0.0, float(inertia[i, b])]))
-            model.appendBodyToJoint(joints[link], body, pin.SE3.Identity())
-        tip = pin.SE3(np.eye(3), np.array([m[i], 0.0, 0.0]))
-        model.appendBodyToJoint(j2, pin.Inertia(out_share, tip.translation, np.zeros((3, 3))), pin.SE3.Identity())
-        tips.append(model.addFrame(pin.Frame(f"tip{i + 1}", j2, tip, pin.FrameType.OP_FRAME)))
-    g = np.asarray(params.gravity)
-    model.gravity = pin.Motion(np.array([g[0], g[1], 0.0]), np.zeros(3))
-    return model, tips
-
-
-SELECT = np.zeros((4, 2))
-SELECT[0, 0] = SELECT[2, 1] = 1.0  # actuated joints: the arms, q = [th_a1, th_p1, th_a2, th_p2]
-
-
-def closure_solve(d, c):
-    """tau from d = S tau + C^T lambda; d (N, 4), C (N, 2, 4)."""
-    lhs = np.concatenate([np.broadcast_to(SELECT, (len(d), 4, 2)), np.swapaxes(c, 1, 2)], axis=2)
-    return np.linalg.solve(lhs, d[..., None])[:, :2, 0]
-
-
-def pinocchio_loop(pin, model, data, tips, q, v, a):
-    """Per state from Python: rnea, joint Jacobians, the two tips' Jacobians; then the solves."""
-    n = len(q)
-    d = np.empty((n, 4))
-    c = np.empty((n, 2, 4))
-    rf = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    for j in range(n):
-        d[j] = pin.rnea(model, data, q[j], v[j], a[j])
-        pin.computeJointJacobians(model, data, q[j])
-        c[j] = pin.getFrameJacobian(model, data, tips[0], rf)[:2] - pin.getFrameJacobian(model, data, tips[1], rf)[:2]
-    return closure_solve(d, c)
-
-
-def tip_jacobians(mech, q):
-    """Closed-form xy Jacobians of the two rod tips, C = [J_tip1, -J_tip2], (N, 2, 4)."""
-    l, m = np.asarray(mech.l), np.asarray(mech.m)
-    c = np.zeros((len(q), 2, 4))
-    for i, sign in ((0, 1.0), (1, -1.0)):
-        t1, t12 = q[:, 2 * i], q[:, 2 * i] + q[:, 2 * i + 1]
-        c[:, 0, 2 * i] = sign * (-l[i] * np.sin(t1) - m[i] * np.sin(t12))
-        c[:, 1, 2 * i] = sign * (l[i] * np.cos(t1) + m[i] * np.cos(t12))
-        c[:, 0, 2 * i + 1] = sign * (-m[i] * np.sin(t12))
-        c[:, 1, 2 * i + 1] = sign * (m[i] * np.cos(t12))
-    return c
-
-
-def pinocchio_batched(pin, pool, mech, qt, vt, at, d_out, q):
-    """rneaInParallel (one thread) on (4, N) arrays, closed-form tip Jacobians, vectorized solves."""
-    pin.rneaInParallel(1, pool, qt, vt, at, d_out)
-    return closure_solve(d_out.T, tip_jacobians(mech, q))
-
-
-def relative_error(tau, ref):
-    return np.linalg.norm(tau - ref, axis=1) / np.maximum(np.linalg.norm(ref, axis=1), np.finfo(float).tiny)
-
-
 def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduced, us_big):
+    """The torques of the five-bar's Pinocchio model at scpm's joint states: agreement and timings."""
     try:
         import pinocchio as pin
     except ImportError:
         print("\npinocchio not installed: skipped")
         results["pinocchio"] = {"installed": False}
         return True
-    model, tips = pinocchio_model(pin, mech, params)
+    import pinocchio_model as pm  # imports pinocchio
+
+    planar = pm.build_model(mech, params)
+    model, tips = planar.model, planar.tips
     data = model.createData()
-    q = np.ascontiguousarray(np.asarray(states["phi"]).reshape(-1, 4))
-    v = np.ascontiguousarray(np.asarray(states["dphi"]).reshape(-1, 4))
-    a = np.ascontiguousarray(np.asarray(states["ddphi"]).reshape(-1, 4))
-    n = len(q)
+    q, v, a = pm.joint_arrays(planar, {k: np.asarray(u) for k, u in states.items()})
+    n, nv = len(q), model.nv
     print(
         f"\npinocchio {pin.__version__}: {model.njoints - 1} joints (two 2R branches), nq = {model.nq}, "
         f"bodies {[round(model.inertias[j].mass, 6) for j in range(1, model.njoints)]} kg"
@@ -226,16 +143,16 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
         pin.computeFrameJacobian(model, data, q[0], tips[0], rf)[:2]
         - pin.computeFrameJacobian(model, data, q[0], tips[1], rf)[:2]
     )
-    jac_diff = float(np.max(np.abs(c_pin - tip_jacobians(mech, q[:1])[0])))
+    jac_diff = float(np.max(np.abs(c_pin - pm.closure_jacobians(planar, q[:1])[0])))
 
-    tau_loop = pinocchio_loop(pin, model, data, tips, q, v, a)
+    tau_loop = pm.inverse_dynamics_loop(planar, data, q, v, a)
     pool = pin.ModelPool(model, 1)
     qt, vt, at = (np.asfortranarray(u.T) for u in (q, v, a))
-    d_out = np.asfortranarray(np.zeros((4, n)))
-    tau_batch = pinocchio_batched(pin, pool, mech, qt, vt, at, d_out, q)
+    d_out = np.asfortranarray(np.zeros((nv, n)))
+    tau_batch = pm.inverse_dynamics_batched(planar, pool, qt, vt, at, d_out, q)
 
     regular = cond < REGULAR_COND
-    err_loop, err_batch = relative_error(tau_loop, tau_scpm), relative_error(tau_batch, tau_scpm)
+    err_loop, err_batch = pm.relative_error(tau_loop, tau_scpm), pm.relative_error(tau_batch, tau_scpm)
     max_loop, max_batch = float(np.max(err_loop[regular])), float(np.max(err_batch[regular]))
     agree = max(max_loop, max_batch) <= AGREEMENT_TOL
     print(f"tip Jacobians, Pinocchio vs closed form: max |diff| = {jac_diff:.2e}")
@@ -247,11 +164,11 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
     print(f"  over all states (incl. near-singular, where (20) is damped): max {float(np.max(err_loop)):.2e}")
 
     rows = []
-    times, first = time_fn(lambda: pinocchio_loop(pin, model, data, tips, q, v, a), args.repeats)
+    times, first = time_fn(lambda: pm.inverse_dynamics_loop(planar, data, q, v, a), args.repeats)
     rows.append(record(results, "pin_loop", "Pinocchio, Python loop: rnea + 2 Jacobians, + solves", times, first, n))
     times, first = time_fn(lambda: [pin.rnea(model, data, q[j], v[j], a[j]) for j in range(n)], args.repeats)
     rows.append(record(results, "pin_rnea_loop", "Pinocchio, Python loop: rnea only", times, first, n))
-    times, first = time_fn(lambda: pinocchio_batched(pin, pool, mech, qt, vt, at, d_out, q), args.repeats)
+    times, first = time_fn(lambda: pm.inverse_dynamics_batched(planar, pool, qt, vt, at, d_out, q), args.repeats)
     rows.append(record(results, "pin_batched", "Pinocchio batched: rneaInParallel(1) + NumPy closure", times, first, n))
     times, first = time_fn(lambda: pin.rneaInParallel(1, pool, qt, vt, at, d_out), args.repeats)
     rows.append(record(results, "pin_rnea_batched", "Pinocchio batched: rneaInParallel(1) only", times, first, n))
@@ -260,8 +177,8 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
     reps = -(-big // n)
     q_b, v_b, a_b = (np.ascontiguousarray(np.tile(u, (reps, 1))[:big]) for u in (q, v, a))
     qt_b, vt_b, at_b = (np.asfortranarray(u.T) for u in (q_b, v_b, a_b))
-    d_b = np.asfortranarray(np.zeros((4, big)))
-    times, first = time_fn(lambda: pinocchio_batched(pin, pool, mech, qt_b, vt_b, at_b, d_b, q_b), args.repeats)
+    d_b = np.asfortranarray(np.zeros((nv, big)))
+    times, first = time_fn(lambda: pm.inverse_dynamics_batched(planar, pool, qt_b, vt_b, at_b, d_b, q_b), args.repeats)
     rows.append(record(results, "pin_batched_big", "Pinocchio batched: rneaInParallel(1) + NumPy closure", times, first, big))
     times, first = time_fn(lambda: pin.rneaInParallel(1, pool, qt_b, vt_b, at_b, d_b), args.repeats)
     rows.append(record(results, "pin_rnea_batched_big", "Pinocchio batched: rneaInParallel(1) only", times, first, big))
@@ -303,7 +220,8 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
 
 # -- profile of the reduced solve ------------------------------------------------------
 def profile(args, results, mech, params, states):
-    """Per-state cost of the building blocks of reduced_dynamics at the big batch."""
+    """Per-state cost of the building blocks of reduced_dynamics at the big batch, and of the
+    LAPACK routes (svd, solve) that its unrolled small-matrix solves replace."""
     n = len(states["x"])
     args_ = tuple(states[k] for k in STATE_KEYS)
 
@@ -338,8 +256,8 @@ def profile(args, results, mech, params, states):
             lambda: f_forces(states["phi"], states["dphi"], states["ddphi"]),
         ),
         ("prof_blocks", "closure blocks of both legs (jacfwd x2 each)", lambda: f_blocks(states["x"], states["phi"])),
-        ("prof_svd", "jnp.linalg.svd of (D_x f)^T, (N, 2, 2)", lambda: f_svd(d_x_f_t)),
-        ("prof_solve", "jnp.linalg.solve J_pp^T w = d_p, (N, 1, 1), one leg", lambda: f_solve(j_pp_t, rhs[..., None])),
+        ("prof_svd", "LAPACK, not used: jnp.linalg.svd of (D_x f)^T, (N, 2, 2)", lambda: f_svd(d_x_f_t)),
+        ("prof_solve", "LAPACK, not used: jnp.linalg.solve J_pp^T w, (N, 1, 1)", lambda: f_solve(j_pp_t, rhs[..., None])),
         ("prof_div", "the same 1x1 solve as a division", lambda: f_div(j_pp_t, rhs)),
     ]:
         times, first = time_fn(fn, args.repeats)
@@ -350,118 +268,9 @@ def profile(args, results, mech, params, states):
     counted = {c: calls.count(c) for c in sorted(set(calls))}
     results["reduced_custom_calls"] = counted
     print(
-        f"LAPACK custom calls in the lowered reduced solve (XLA:CPU loops over the batch, one call per "
-        f"matrix; they also keep a lax.map loop from compiling natively): {counted}"
+        f"LAPACK custom calls in the lowered reduced solve (XLA:CPU would loop over the batch, one call per "
+        f"matrix, and they keep a lax.map loop from compiling natively; none expected): {counted}"
     )
-
-
-# -- what-if: the same equations with tiny closed-form linear algebra (benchmark-local) --
-# Not scpm's code: re-implementations of chain_state and reduced_dynamics (tau only) for
-# n = 2, k = 2, with the 1x1 solves as divisions and the 2x2 SVD of (D_x f)^T in closed
-# form, so that no LAPACK call is left and XLA:CPU can run one state per native loop
-# iteration (lax.map), as scpm's own integrator does with ``solve_spd``.
-def _svd2(a):
-    """a = U diag(s) Vt for a 2x2 matrix, U and Vt rotations, s[1] signed; s[1] = det / s[0]."""
-    e, f = 0.5 * (a[0, 0] + a[1, 1]), 0.5 * (a[0, 0] - a[1, 1])
-    g, h = 0.5 * (a[1, 0] + a[0, 1]), 0.5 * (a[1, 0] - a[0, 1])
-    s0 = jnp.hypot(e, h) + jnp.hypot(f, g)
-    s1 = (a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]) / jnp.maximum(s0, jnp.finfo(a.dtype).tiny)
-    a1, a2 = jnp.arctan2(g, f), jnp.arctan2(h, e)
-    th, ph = 0.5 * (a2 - a1), 0.5 * (a2 + a1)
-
-    def rot(t):
-        c, sn = jnp.cos(t), jnp.sin(t)
-        return jnp.stack([jnp.stack([c, -sn]), jnp.stack([sn, c])])
-
-    return rot(ph), jnp.stack([s0, s1]), rot(th)
-
-
-def _solve_small(m, r):
-    return r / m[0, 0] if m.shape == (1, 1) else jnp.linalg.solve(m, r)
-
-
-def tau_closed_form(mech, params, x, dx, ddx, phi, dphi, ddphi):
-    """reduced_dynamics' tau, (17)-(20), distributed output, with _svd2 and divisions."""
-    d_a, j_aa, rows, h = [], [], [], jnp.zeros(mech.n, dtype=x.dtype)
-    for i in range(mech.n):
-        energy = lambda u, du, i=i: chain_energy(mech, params, i, u, du)  # noqa: E731
-        d_i = generalized_forces(energy, phi[i], dphi[i], ddphi[i])
-        blocks = closure_partition(mech, i, x, phi[i])
-        w_pi = _solve_small(blocks["J_pp"].T, d_i[1:])
-        d_a.append(d_i[0] - blocks["j_ap"] @ w_pi)
-        j_aa.append(blocks["j_aa"])
-        rows.append(blocks["j_xa"])
-        h = h + blocks["J_xp"].T @ w_pi
-    d_a, j_aa = jnp.stack(d_a), jnp.stack(j_aa)
-    u, sigma, vt = _svd2(jnp.stack(rows).T)
-    damping = RCOND * sigma[0]
-    w_a = vt.T @ (sigma / (sigma**2 + damping**2) * (u.T @ -h))  # same Tikhonov solve of (20)
-    return d_a - j_aa * w_a
-
-
-def chain_state_closed_form(mech, path, law, q):
-    """chain_state with the passive rates (12) solved by division: the tuple of STATE_KEYS."""
-
-    def positions_and_rates(q):
-        dq = velocity(mech, path, law, q)
-        x, dx = path.point(q[0]), path.tangent(q[0]) * dq[0]
-        phi = joint_coordinates(mech, x, q[1:])
-        rates = []
-        for i in range(mech.n):
-            b = closure_partition(mech, i, x, phi[i])
-            rates.append(_solve_small(b["J_pp"], -(b["J_xp"] @ dx + b["j_ap"] * dq[1 + i])))
-        return (x, phi), (dx, jnp.concatenate([dq[1:, None], jnp.stack(rates)], axis=1))
-
-    ((x, phi), (dx, dphi)), (_, (ddx, ddphi)) = jax.jvp(positions_and_rates, (q,), (velocity(mech, path, law, q),))
-    return x, dx, ddx, phi, dphi, ddphi
-
-
-def what_if(args, results, mech, params, path, law, q_big, states_big, tau_big, cond_big):
-    if (mech.n, mech.k) != (2, 2) or not params.distribute_output:
-        print("\nwhat-if section: written for n = k = 2 with a distributed output; skipped")
-        return
-    s_args = tuple(states_big[k] for k in STATE_KEYS)
-    per_state = partial(tau_closed_form, mech, params)
-    end_to_end = lambda qq: per_state(*chain_state_closed_form(mech, path, law, qq))  # noqa: E731
-    variants = [
-        ("w_vmap_reduced", "reduced, closed-form 2x2 SVD + divisions, jit vmap", jax.jit(jax.vmap(per_state)), s_args),
-        (
-            "w_map_reduced",
-            "  the same, jit lax.map (one state per native loop step)",
-            jax.jit(lambda *s: jax.lax.map(lambda z: per_state(*z), s)),
-            s_args,
-        ),
-        (
-            "w_map_chain_state",
-            "chain_state, passive rates by division, jit lax.map",
-            jax.jit(lambda qq: jax.lax.map(partial(chain_state_closed_form, mech, path, law), qq)),
-            (q_big,),
-        ),
-        (
-            "w_map_end_to_end",
-            "chain_state + reduced, both closed-form, jit lax.map",
-            jax.jit(lambda qq: jax.lax.map(end_to_end, qq)),
-            (q_big,),
-        ),
-        # ~30x slower per state: on fewer states (a sequential loop's cost per state does not depend on N)
-        (
-            "w_map_scpm_reduced",
-            "scpm's reduced_dynamics (tau) in jit lax.map (LAPACK inside)",
-            jax.jit(lambda *s: jax.lax.map(lambda z: reduced_dynamics(mech, params, *z)["tau"], s)),
-            tuple(v[:SLOW_STATES] for v in s_args),
-        ),
-    ]
-    rows, regular, errors = [], cond_big < REGULAR_COND, {}
-    for key, label, fn, fargs in variants:
-        times, first = time_fn(lambda fn=fn, fargs=fargs: fn(*fargs), args.repeats)
-        used = len(fargs[0])
-        rows.append(record(results, key, label, times, first, used))
-        if key != "w_map_chain_state":
-            tau = np.asarray(fn(*fargs))
-            errors[key] = float(np.max(relative_error(tau, tau_big[:used])[regular[:used]]))
-    print_table(rows, "what-if, benchmark-local re-implementations (not scpm's code), same states")
-    print("max relative tau difference to scpm at cond(D_x f) < 100: " + ", ".join(f"{k} {v:.1e}" for k, v in errors.items()))
-    results["what_if_max_rel_diff"] = errors
 
 
 # -- main -------------------------------------------------------------------------------
@@ -554,9 +363,7 @@ def main(argv=None):
     results["tau_diff_a_vs_b"] = diff_ab
     results["tau_diff_a_vs_run_scenario"] = diff_run
 
-    out_big = jax.block_until_ready(reduced(*sb_args))
     profile(args, results, mech, params, states_big)
-    what_if(args, results, mech, params, path, law, q_big, states_big, np.asarray(out_big["tau"]), np.asarray(out_big["cond_dk"]))
 
     t = results["timings"]
     verdict = {
