@@ -6,6 +6,10 @@ theme:
   name: material
 nav:
   - Home: index.md
+  - User guide: guide.md
+  - Scenario files: scenarios.md
+  - Command line: cli.md
+  - Theory: theory.md
   - Torque verdicts: verdicts.md
   - Planner: planner.md
   - API:
