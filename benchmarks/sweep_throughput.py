@@ -40,7 +40,8 @@ import numpy as np
 
 import scpm  # noqa: F401
 from sc_rk4_vs_c import CReference, setup
-from scpm.studies.sweep import parse_sweep, run_chunk
+from scpm.io.sweep_file import parse_sweep
+from scpm.pipeline.sweep import run_chunk
 
 TARGET = 1.0e7
 
@@ -103,7 +104,7 @@ def main(argv=None) -> int:
 
     # Where the time goes: one chunk, split into its stages (same machine, same run).
     from scpm.studies import batch
-    from scpm.studies import sweep as sweep_module
+    from scpm.studies import sweep_rows as sweep_module
 
     stages = {"simulate": [], "events": []}
     original_sim, original_events = batch.simulate_chunk, sweep_module.chunk_events

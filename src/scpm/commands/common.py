@@ -6,7 +6,7 @@ import os
 
 EXIT_OK = 0
 EXIT_FAILED = 1
-"""The run went through but did not reach its goal (e.g. a stop at a stationary point)."""
+"""The run went through but did not reach its goal (the simulation turned non-finite)."""
 EXIT_BAD_INPUT = 2
 
 
