@@ -16,6 +16,7 @@ nav:
       - SC core: api/sc.md
       - Dynamics: api/dynamics.md
       - Mechanisms and paths: api/geometry.md
+      - Scenarios and runs: api/pipeline.md
 plugins:
   - search
   - mkdocstrings:

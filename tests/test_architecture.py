@@ -31,13 +31,22 @@ def _layer(module: str) -> int:
 
 
 def _imports():
-    """(importing module, imported module, imported names) for every scpm import in scpm."""
+    """(importing module, imported module, imported names) for every run-time scpm import in scpm."""
     for file in sorted(ROOT.rglob("*.py")):
         parts = file.relative_to(ROOT.parent).with_suffix("").parts
         module = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
         if module == "scpm":
             continue
-        for node in ast.walk(ast.parse(file.read_text(encoding="utf-8"))):
+        tree = ast.parse(file.read_text(encoding="utf-8"))
+        type_only = {
+            id(inner)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
+            for inner in ast.walk(node)
+        }
+        for node in ast.walk(tree):
+            if id(node) in type_only:
+                continue  # annotations only: no import at run time
             if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("scpm."):
                 yield module, node.module, [alias.name for alias in node.names]
             elif isinstance(node, ast.Import):

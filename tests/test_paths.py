@@ -95,7 +95,7 @@ def test_custom_path_new_params_change_result():
 
 @pytest.mark.parametrize("direction", [[0.0, 0.0], [0.0, -0.0]])
 def test_zero_direction_raises(direction):
-    with pytest.raises(ValueError, match=r"^path\.direction:"):
+    with pytest.raises(ValueError, match=r"^direction:"):
         LinePath.create([0.0, 1.0], direction)
 
 
@@ -106,7 +106,7 @@ def test_tiny_direction_is_only_a_direction():
 
 @pytest.mark.parametrize("direction", [[1.0, 0.0, 0.0], [1.0], [[1.0, 0.0]]])
 def test_direction_shape_mismatch_raises(direction):
-    with pytest.raises(ValueError, match=r"^path\.direction:"):
+    with pytest.raises(ValueError, match=r"^direction:"):
         LinePath.create([0.0, 1.0], direction)
 
 
@@ -116,14 +116,14 @@ def test_direction_shape_mismatch_raises(direction):
     ids=["nan", "inf", "scalar", "matrix"],
 )
 def test_bad_point_raises(point):
-    with pytest.raises(ValueError, match=r"^path\.point:"):
+    with pytest.raises(ValueError, match=r"^point:"):
         LinePath.create(point, [1.0, 0.0])
 
 
 # A non-finite direction must be reported against path.direction, not path.point.
 @pytest.mark.parametrize("direction", [[np.nan, 1.0], [1.0, np.inf]], ids=["nan", "inf"])
 def test_non_finite_direction_names_direction(direction):
-    with pytest.raises(ValueError, match=r"^path\.direction:"):
+    with pytest.raises(ValueError, match=r"^direction:"):
         LinePath.create([0.0, 1.0], direction)
 
 
@@ -133,6 +133,6 @@ def test_huge_direction_is_normalised_not_zeroed():
     try:
         path = LinePath.create([0.0, 1.0], [1e300, 1e300])
     except ValueError as err:
-        assert str(err).startswith("path.direction:")
+        assert str(err).startswith("direction:")
     else:
         npt.assert_allclose(np.linalg.norm(np.asarray(path.direction)), 1.0, rtol=1e-14)

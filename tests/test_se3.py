@@ -104,9 +104,9 @@ def test_pose_line_path():
             atol=1e-14,
         )
         npt.assert_allclose(twist_from_rate(x, path.tangent(jnp.asarray(s))), [0.0, 0.0, 0.5, 0.0, 0.0, 1.0], atol=1e-14)
-    with pytest.raises(ValueError, match="^path.direction:"):
+    with pytest.raises(ValueError, match="^direction:"):
         PoseLinePath.create([0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0])
-    with pytest.raises(ValueError, match="^path.rotation:"):
+    with pytest.raises(ValueError, match="^rotation:"):
         PoseLinePath.create([0, 0, 0], [0, np.nan, 0], [0, 0, 1], [0, 0, 0])
 
 

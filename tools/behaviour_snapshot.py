@@ -46,7 +46,7 @@ def _snapshot(name: str) -> dict:
             "kind": e.kind.value,
             "source": e.source,
             "contact": e.contact,
-            **{k: (e.dynamics or {}).get(k) for k in ("torque_verdict", "det_order", "numerator_order", "blowup_exponent")},
+            **{k: (e.to_dict()).get(k) for k in ("torque_verdict", "det_order", "numerator_order", "blowup_exponent")},
         }
         for e in result.events
     ]

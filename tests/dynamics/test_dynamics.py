@@ -180,8 +180,8 @@ def test_torque_peaks_at_the_dual_self_motion(fig2):
     assert tau[peak] > 1e3 * np.median(tau)
     assert result["ill_conditioned"][peak]
     for e in dual:
-        assert e.dynamics["torque_verdict"] == "torque_infeasible"
-        np.testing.assert_allclose(np.abs(e.dynamics["kernel"]), [1.0, 0.0], atol=1e-6)
+        assert e.torque_verdict == "torque_infeasible"
+        np.testing.assert_allclose(np.abs(e.dynamics.kernel), [1.0, 0.0], atol=1e-6)
 
 
 def test_aligned_rods_on_the_vertical_line_are_torque_consistent():
@@ -195,7 +195,7 @@ def test_aligned_rods_on_the_vertical_line_are_torque_consistent():
     assert len(aligned) == 1
     event = aligned[0]
     np.testing.assert_allclose(np.cos(event.theta_a), [-1.0, 1.0], atol=1e-6)  # -pi and 0
-    assert event.dynamics["torque_verdict"] == "torque_consistent"
+    assert event.torque_verdict == "torque_consistent"
     # the torque is smooth across it: no spike in the samples around the event
     k = int(round(event.t / 0.01))
     window = result["tau"][k - 10 : k + 11]
@@ -211,7 +211,7 @@ def test_dual_self_motion_crossing_is_torque_infeasible():
     result = with_dynamics(scpm.simulate(mech, path, law, q0, duration=5.0), mech, mech.dynamic_parameters(), path, law)
     dual = [e for e in result.events if e.kind.value == "dual_self_motion"]
     assert len(dual) == 1 and dual[0].contact == "crossing"
-    assert dual[0].dynamics["torque_verdict"] == "torque_infeasible"
+    assert dual[0].torque_verdict == "torque_infeasible"
     assert np.all(np.isfinite(result["tau"]))
 
 

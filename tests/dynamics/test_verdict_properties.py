@@ -14,7 +14,6 @@ import pytest
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import run_scenario
-from scpm.sc.events import DenseOutput
 from scpm.sc.timelaw import NaturalMotion, SpeedLaw
 
 STEPS = (0.02, 0.01, 0.005, 0.002, 0.001, 5e-4, 1e-4)
@@ -56,7 +55,7 @@ def _starts(name: str, rng, count: int):
 
 def _starts_along(scenario, result, rng, count: int):
     dk = _dk(result)
-    dense = DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
+    dense = result.sol
     starts = []
     for _ in range(count):
         event = dk[rng.integers(len(dk))]
@@ -81,7 +80,7 @@ def _verdicts_at_every_step(name, q0, law, lead: float) -> dict[float, list]:
             scenario, q0=np.asarray(q0), law=law, step=step, duration=SAMPLES * step, stop_at_stationary=True
         )
         result = run_scenario(run)
-        out[step] = [(e.t, e.dynamics["torque_verdict"]) for e in _dk(result)]
+        out[step] = [(e.t, e.torque_verdict) for e in _dk(result)]
     return out
 
 
@@ -118,8 +117,8 @@ RESOLVED_COND = 1e11
 
 def _exact_torques(scenario, result, event, distances):
     """max_i |tau_i| at t* - d and t* + d by a direct (undamped) solve of (20), and cond(D_x f); (2, D)."""
-    t_star = event.dynamics["t_singular"]
-    dense = DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
+    t_star = event.dynamics.limit.t_singular
+    dense = result.sol
     times = np.concatenate([t_star - distances, t_star + distances])
     out = trajectory_dynamics(scenario.mechanism, scenario.dynamics, scenario.path, scenario.law, dense.describe(times)["q"])
     resolved = out["cond_dk"] <= RESOLVED_COND
@@ -199,13 +198,16 @@ def test_the_papers_five_bar_verdicts():
     elbows at the origin (fig5, m = 1.12 m): consistent."""
     _, fig2 = _reference("fig2")
     dual = [e for e in _dk(fig2) if e.kind.value == "dual_self_motion"]
-    assert dual and all(e.dynamics["torque_verdict"] == "torque_infeasible" for e in dual)
-    assert all((e.dynamics["det_order"], e.dynamics["numerator_order"], e.dynamics["blowup_exponent"]) == (4, 1, 3) for e in dual)
+    assert dual and all(e.torque_verdict == "torque_infeasible" for e in dual)
+    assert all(
+        (e.dynamics.limit.det_order, e.dynamics.limit.numerator_order, e.dynamics.limit.blowup_exponent) == (4, 1, 3)
+        for e in dual
+    )
     _, fig3 = _reference("fig3")
     masked = [e for e in _dk(fig3) if e.kind.value == "dk_masked"]
-    assert masked and all(e.dynamics["torque_verdict"] == "torque_consistent" for e in masked)
+    assert masked and all(e.torque_verdict == "torque_consistent" for e in masked)
     scenario, fig5 = _reference("fig5")
     aligned = [e for e in _dk(fig5) if e.kind.value == "dk_masked"]
     elbows = [np.stack([scenario.mechanism.link_polylines(e.x, e.theta_a)[1 + i][1] for i in range(2)]) for e in aligned]
     at_origin = [e for e, b in zip(aligned, elbows) if np.max(np.linalg.norm(b, axis=1)) <= 1e-6]
-    assert at_origin and all(e.dynamics["torque_verdict"] == "torque_consistent" for e in at_origin)
+    assert at_origin and all(e.torque_verdict == "torque_consistent" for e in at_origin)

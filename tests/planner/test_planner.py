@@ -125,7 +125,7 @@ def test_fig2_natural_torque_blows_up_and_planned_stays_below_50(fig2):
     # within the scenario's limits everywhere, and the crossing is now torque-consistent
     assert np.max(np.abs(result.planned["tau"])) <= scenario.torque_limits.max()
     dk = [e for e in result.planned.events if e.kind.value == "dual_self_motion"]
-    assert dk and all(e.dynamics["torque_verdict"] == "torque_consistent" for e in dk)
+    assert dk and all(e.torque_verdict == "torque_consistent" for e in dk)
     assert window.slowest <= window.speed <= window.fastest
 
 

@@ -60,7 +60,7 @@ def test_delta_crossing_is_a_dk_singularity_with_infeasible_natural_torque(delta
     (window,) = result.windows
     event = window.event
     assert event.source == "dk"
-    assert event.dynamics["torque_verdict"] == "torque_infeasible"
+    assert event.torque_verdict == "torque_infeasible"
     np.testing.assert_allclose(event.x, [0.4598, 0.0, -0.7], atol=1e-4)
     # independent route: the three forearm directions are coplanar there, and not a sample away
     coplanar = abs(np.linalg.det(_forearm_directions(scenario.mechanism, event.x, event.theta_a)))
@@ -101,7 +101,7 @@ def test_delta_plan_bounds_the_torque_where_natural_motion_blows_up(delta_plan):
     # the crossing is still passed, at the speed the planner reports, and is now torque-consistent
     dk = [e for e in result.planned.events if e.source == "dk"]
     assert len(dk) == 1
-    assert dk[0].dynamics["torque_verdict"] == "torque_consistent"
+    assert dk[0].torque_verdict == "torque_consistent"
     np.testing.assert_allclose(dk[0].x, window.event.x, atol=1e-9)
     speed = np.linalg.norm(result.planned["dx"], axis=1)
     k = int(np.argmin(np.abs(result.planned.t - dk[0].t)))
@@ -172,7 +172,7 @@ def test_hexa_crossing_is_a_dk_singularity_with_infeasible_natural_torque(hexa_p
     (window,) = result.windows
     event = window.event
     assert event.source == "dk"
-    assert event.dynamics["torque_verdict"] == "torque_infeasible"
+    assert event.torque_verdict == "torque_infeasible"
     # independent route: the six rod lines are linearly dependent there, and not a few samples away
     mech, user = scenario.mechanism, result.user
     at_event = abs(_rod_line_determinant(mech, event.x, event.theta_a))
@@ -197,7 +197,7 @@ def test_hexa_plan_bounds_the_torque_where_natural_motion_blows_up(hexa_plan):
     assert np.all(np.abs(result.planned["tau"]) <= limit)
     dk = [e for e in result.planned.events if e.source == "dk"]
     assert len(dk) == 1
-    assert dk[0].dynamics["torque_verdict"] == "torque_consistent"
+    assert dk[0].torque_verdict == "torque_consistent"
     np.testing.assert_allclose(dk[0].x, window.event.x, atol=1e-9)
     # the planned stretch ends close to the crossing after it (the extension this scenario
     # needs: u = b^2 of the consistent law turns non-positive further out)

@@ -71,7 +71,7 @@ def test_fig3_peaks_come_from_numerical_differentiation():
     for event in run.events_of("dk_masked"):
         assert run.peak_near(event) < typical
         assert run.numerical_peak_near(event) > 10 * run.peak_near(event)
-        assert event.dynamics["torque_verdict"] == "torque_consistent"
+        assert event.torque_verdict == "torque_consistent"
 
 
 def test_report_lists_every_claim(example, tmp_path):

@@ -7,7 +7,6 @@ import pytest
 import scpm
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import run_scenario
-from scpm.sc.events import DenseOutput
 from scpm.sc.start import start_state
 
 BOUNDARY = np.sqrt(3.0) - 1.0
@@ -64,7 +63,7 @@ def test_collinear_rods_are_a_masked_dk_singularity(demo_run):
 
 def test_events_located_to_1e9_seconds(demo_run):
     scenario, result = demo_run
-    dense = DenseOutput(scenario.mechanism, scenario.path, scenario.law, result.t, result.q, 1, 1e-12)
+    dense = result.sol
     crossings = [e for e in result.events if e.contact == "crossing" and e.source == "ik"]
     assert crossings
     times = np.array([e.t for e in crossings])

@@ -186,10 +186,10 @@ def test_negative_b_reverses_motion(five_bar, line_path, q0):
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"step": 0.0}, "motion.step"),
-        ({"step": np.nan}, "motion.step"),
-        ({"duration": -1.0}, "motion.duration"),
-        ({"duration": np.inf}, "motion.duration"),
+        ({"step": 0.0}, "step"),
+        ({"step": np.nan}, "step"),
+        ({"duration": -1.0}, "duration"),
+        ({"duration": np.inf}, "duration"),
     ],
 )
 def test_simulate_rejects_bad_times(five_bar, line_path, q0, kwargs, field):

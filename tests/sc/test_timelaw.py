@@ -41,7 +41,7 @@ def test_natural_motion_is_constant(five_bar, line_path, rng, b0):
 
 @pytest.mark.parametrize("bad", [0.0, -0.0, np.nan, np.inf, -np.inf])
 def test_natural_motion_rejects_bad_b(bad):
-    with pytest.raises(ValueError, match=r"^motion\.b:"):
+    with pytest.raises(ValueError, match=r"^b:"):
         NaturalMotion.create(bad)
 
 
@@ -147,19 +147,19 @@ def test_speed_law_is_scale_invariant_in_b_n(five_bar, line_path, rng):
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"speed": 0.0, "max_joint_speed": 1.0}, "motion.speed"),
-        ({"speed": -1.0, "max_joint_speed": 1.0}, "motion.speed"),
-        ({"speed": np.nan, "max_joint_speed": 1.0}, "motion.speed"),
-        ({"speed": np.inf, "max_joint_speed": 1.0}, "motion.speed"),
-        ({"speed": 1.0, "max_joint_speed": 0.0}, "motion.max_joint_speed"),
-        ({"speed": 1.0, "max_joint_speed": -2.0}, "motion.max_joint_speed"),
-        ({"speed": 1.0, "max_joint_speed": np.nan}, "motion.max_joint_speed"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": 0.0}, "motion.direction"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": 2.0}, "motion.direction"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": -0.5}, "motion.direction"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": np.nan}, "motion.direction"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "b_max": 0.0}, "motion.b_max"),
-        ({"speed": 1.0, "max_joint_speed": 1.0, "b_max": np.inf}, "motion.b_max"),
+        ({"speed": 0.0, "max_joint_speed": 1.0}, "speed"),
+        ({"speed": -1.0, "max_joint_speed": 1.0}, "speed"),
+        ({"speed": np.nan, "max_joint_speed": 1.0}, "speed"),
+        ({"speed": np.inf, "max_joint_speed": 1.0}, "speed"),
+        ({"speed": 1.0, "max_joint_speed": 0.0}, "max_joint_speed"),
+        ({"speed": 1.0, "max_joint_speed": -2.0}, "max_joint_speed"),
+        ({"speed": 1.0, "max_joint_speed": np.nan}, "max_joint_speed"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": 0.0}, "direction"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": 2.0}, "direction"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": -0.5}, "direction"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "direction": np.nan}, "direction"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "b_max": 0.0}, "b_max"),
+        ({"speed": 1.0, "max_joint_speed": 1.0, "b_max": np.inf}, "b_max"),
     ],
 )
 def test_speed_law_rejects_bad_arguments(kwargs, field):

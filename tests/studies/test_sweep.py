@@ -137,7 +137,7 @@ def test_batched_rows_match_the_single_run_pipeline(reference):
             data[section][name] = value
         result = run_scenario(parse_scenario(data))
         kinds = [e.kind.value for e in result.events]
-        verdicts = [(e.dynamics or {}).get("torque_verdict") for e in result.events]
+        verdicts = [e.torque_verdict for e in result.events]
         for kind in ("trivial_self_motion", "dual_self_motion", "stationary_point", "dk_masked", "ik_dk_simultaneous"):
             assert row[f"n_{kind}"] == kinds.count(kind), (row["run"], kind)
         assert row["n_torque_consistent"] == verdicts.count("torque_consistent")

@@ -24,12 +24,49 @@ from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
-from scpm.dynamics.singular_limit import expansion_states, singular_limit
+from scpm.dynamics.singular_limit import SingularLimit, TorqueVerdict, expansion_states, singular_limit
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw
+from scpm.sc.trajectory import Trajectory
+
+
+@dataclasses.dataclass(frozen=True)
+class EventDynamics:
+    """The torque at one DK event: (20)'s consistency there and the limit through it.
+
+    Attributes
+    ----------
+    consistency_residual : float
+        t^T (d_x - h) at the event, with t the unit kernel of D_x f [N m-like units of
+        the output's generalized force].
+    kernel : ndarray, shape (n,)
+        t, unit, D_x f t = 0 (in the output chart).
+    cond_dk : float
+        cond(D_x f) at the event.
+    limit : SingularLimit
+        The verdict and the law |tau| ~ C |t - t*|^-k (:mod:`scpm.dynamics.singular_limit`).
+    """
+
+    consistency_residual: float
+    kernel: np.ndarray
+    cond_dk: float
+    limit: SingularLimit
+
+    @property
+    def verdict(self) -> TorqueVerdict:
+        return self.limit.verdict
+
+    def to_dict(self) -> dict:
+        """Plain JSON types: ``consistency_residual``, ``kernel``, ``cond_dk`` and the limit's fields."""
+        return {
+            "consistency_residual": self.consistency_residual,
+            "kernel": self.kernel.tolist(),
+            "cond_dk": self.cond_dk,
+            **self.limit.to_dict(),
+        }
 
 
 def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, q):
@@ -166,12 +203,12 @@ def trajectory_dynamics(
         out = _in_chunks(lambda part: _exact(mech, params, path, law, part), np.asarray(q))
     elif derivatives == "numerical":
         if t is None or len(t) < 3:
-            raise ValueError("dynamics.derivatives: 'numerical' needs at least 3 samples with their times")
+            raise ValueError("derivatives: 'numerical' needs at least 3 samples with their times")
         x, phi = (np.asarray(v) for v in _positions(mech, path, device_array(q)))
         state = numerical_chain_state(np.asarray(t), x, phi, chart_velocity=jax.vmap(mech.chart_velocity))
         out = _from_states(mech, params, *(device_array(state[k]) for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")))
     else:
-        raise ValueError(f"dynamics.derivatives: unknown method {derivatives!r} (known: exact, numerical)")
+        raise ValueError(f"derivatives: unknown method {derivatives!r} (known: exact, numerical)")
     return {k: np.asarray(v) for k, v in out.items()}
 
 
@@ -186,20 +223,16 @@ def _expansions(mech, path, law, q):
 
 def torque_verdicts(
     mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, result: SimulationResult
-) -> list[dict | None]:
-    """For each event of ``result``: a torque verdict if it is a DK singularity, else None.
+) -> list[EventDynamics | None]:
+    """For each event of ``result``: its :class:`EventDynamics` if it is a DK singularity, else None.
 
-    Each verdict holds ``consistency_residual`` = t^T (d_x - h) at the event,
-    ``kernel`` = t (unit, D_x f t = 0), ``cond_dk``, and the fields of
-    :class:`scpm.dynamics.singular_limit.SingularLimit` (``torque_verdict``,
-    ``det_order``, ``numerator_order``, ``blowup_exponent``, ``blowup_coefficient``,
-    ``t_singular``). The verdict depends on the event's state only, not on the samples.
+    The verdict depends on the event's state only, not on the samples.
     """
-    dk = [i for i, e in enumerate(result.events) if e.source in ("dk", "dk+ik")]
-    verdicts: list[dict | None] = [None] * len(result.events)
+    dk = [i for i, e in enumerate(result.events) if e.source.is_dk]
+    verdicts: list[EventDynamics | None] = [None] * len(result.events)
     if not dk:
         return verdicts
-    at_event = np.array([np.concatenate([[result.events[i].s], result.events[i].theta_a]) for i in dk])
+    at_event = np.array([result.events[i].q for i in dk])
     padded = np.concatenate([at_event, np.repeat(at_event[-1:], -len(dk) % _EVENT_CHUNK, axis=0)])
     chunks = [_expansions(mech, path, law, padded[k : k + _EVENT_CHUNK]) for k in range(0, len(padded), _EVENT_CHUNK)]
     offsets = np.concatenate([np.asarray(c[0]) for c in chunks])
@@ -208,13 +241,12 @@ def torque_verdicts(
     out = trajectory_dynamics(mech, params, path, law, np.concatenate([at_event, states.reshape(-1, states.shape[-1])]))
     for j, i in enumerate(dk):
         rows = slice(len(dk) + j * per_event, len(dk) + (j + 1) * per_event)
-        limit = singular_limit(result.events[i].t, offsets[j], out["d_x_f"][rows], out["rhs"][rows], out["d_theta_f"][rows])
-        verdicts[i] = {
-            "consistency_residual": float(out["consistency"][j]),
-            "kernel": out["kernel"][j].tolist(),
-            "cond_dk": float(out["cond_dk"][j]),
-            **limit.to_dict(),
-        }
+        verdicts[i] = EventDynamics(
+            consistency_residual=float(out["consistency"][j]),
+            kernel=np.asarray(out["kernel"][j]),
+            cond_dk=float(out["cond_dk"][j]),
+            limit=singular_limit(result.events[i].t, offsets[j], out["d_x_f"][rows], out["rhs"][rows], out["d_theta_f"][rows]),
+        )
     return verdicts
 
 
@@ -229,9 +261,7 @@ def with_dynamics(
 ) -> SimulationResult:
     """A copy of ``result`` with torques in its arrays and torque verdicts on its DK events."""
     out = trajectory_dynamics(mech, params, path, law, result.q, derivatives=derivatives, t=result.t)
-    arrays = dict(result.arrays)
-    for name in ("tau", "w_a", "cond_dk", "ill_conditioned", "consistency", "dtheta_p", "ddtheta_p"):
-        arrays[name] = out[name]
+    trajectory = dataclasses.replace(result.trajectory, **{name: np.asarray(out[name]) for name in Trajectory.DYNAMICS})
     verdicts = torque_verdicts(mech, params, path, law, result)
     events = [e if v is None else dataclasses.replace(e, dynamics=v) for e, v in zip(result.events, verdicts)]
-    return dataclasses.replace(result, arrays=arrays, events=events)
+    return dataclasses.replace(result, trajectory=trajectory, events=events)

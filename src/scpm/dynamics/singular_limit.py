@@ -75,7 +75,7 @@ PROJECTIONS = 3
 the RK4 step's error: machine precision after three)."""
 
 
-class TorqueVerdict(str, enum.Enum):
+class TorqueVerdict(enum.StrEnum):
     """Whether a motion through a DK singularity needs finite torque."""
 
     CONSISTENT = "torque_consistent"

@@ -12,6 +12,12 @@ from typing import Any
 from scpm.pipeline import ScenarioError
 
 
+def in_section(section: str, exc: ValueError) -> ScenarioError:
+    """A model's ``ValueError("name: reason")`` as the scenario error ``section.name: reason``."""
+    message = str(exc)
+    return ScenarioError(message if message.startswith(f"{section}.") else f"{section}.{message}")
+
+
 def section_table(data: dict, key: str, prefix: str = "") -> dict:
     """``data[key]``, which must be a TOML table (``prefix`` + key names it in errors)."""
     field = f"{prefix}{key}"

@@ -40,8 +40,9 @@ DYNAMICS_FIELDS = ("tau", "w_a", "cond_dk", "ill_conditioned", "consistency", "d
 
 def trajectory_arrays(result: SimulationResult) -> dict[str, np.ndarray]:
     """The arrays written to trajectory.npz, time-major."""
-    names = TRAJECTORY_FIELDS + tuple(n for n in DYNAMICS_FIELDS if n in result.arrays)
-    return {"t": result.t, **{name: result.arrays[name] for name in names}}
+    arrays = result.arrays
+    names = TRAJECTORY_FIELDS + tuple(n for n in DYNAMICS_FIELDS if n in arrays)
+    return {"t": result.t, **{name: arrays[name] for name in names}}
 
 
 def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str, FilePath]:
@@ -84,13 +85,13 @@ def write_results(result: SimulationResult, out_dir: str | FilePath) -> dict[str
 
 def format_events(result: SimulationResult) -> str:
     """A plain-text table of the events, one line each."""
-    has_torque = any(e.dynamics for e in result.events)
+    has_torque = any(e.dynamics is not None for e in result.events)
     header = f"{'t [s]':>12}  {'kind':<20}  {'contact':<9}  {'s':>10}  {'x':<24}  " + ("torque" if has_torque else "")
     lines = [header.rstrip()]
     for e in result.events:
         x = "(" + ", ".join(f"{v:+.6f}" for v in e.x) + ")"
-        verdict = (e.dynamics or {}).get("torque_verdict", "")
-        lines.append(f"{e.t:12.6f}  {e.kind.value:<20}  {e.contact:<9}  {e.s:+10.6f}  {x:<24}  {verdict}".rstrip())
+        verdict = e.torque_verdict.value if e.dynamics else ""
+        lines.append(f"{e.t:12.6f}  {e.kind.value:<20}  {e.contact.value:<9}  {e.s:+10.6f}  {x:<24}  {verdict}".rstrip())
     if not result.events:
         lines.append("(no singularity events)")
     return "\n".join(lines)

@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 
 from scpm.io.fields import (
+    in_section,
     no_unknown_keys,
     number,
     numbers,
@@ -140,7 +141,7 @@ def dynamics_from_table(table, mechanism: Mechanism) -> tuple[DynamicParameters 
     try:
         return mechanism.dynamic_parameters(**kwargs), derivatives
     except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
+        raise in_section("dynamics", exc) from None
 
 
 def _limits(table, n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -184,28 +185,30 @@ def build_section(section: str, table: dict, registry: dict[str, type]):
     try:
         return cls.create(**params)
     except ValueError as exc:
-        message = str(exc)
-        if not message.startswith(f"{section}."):
-            message = f"{section}.{message}"
-        raise ScenarioError(message) from None
+        raise in_section(section, exc) from None
 
 
 def motion_from_table(table: dict) -> tuple[TimeLaw, dict]:
     law_name = table.get("law", "natural")
     common = {"law", "duration", "step", "correction", "stop_at_stationary"}
-    if law_name == "natural":
-        no_unknown_keys("motion", table, common | {"b"})
-        law: TimeLaw = NaturalMotion.create(number("motion.b", table.get("b", 1.0)))
-    elif law_name == "speed":
-        no_unknown_keys("motion", table, common | {"speed", "max_joint_speed", "b_max", "direction"})
-        law = SpeedLaw.create(
-            speed=positive("motion.speed", require(table, "motion", "speed")),
-            max_joint_speed=positive("motion.max_joint_speed", require(table, "motion", "max_joint_speed")),
-            b_max=positive("motion.b_max", table.get("b_max", 1e6)),
-            direction=number("motion.direction", table.get("direction", 1.0)),
-        )
-    else:
-        raise ScenarioError(f"motion.law: unknown law {law_name!r} (known: natural, speed)")
+    try:
+        if law_name == "natural":
+            no_unknown_keys("motion", table, common | {"b"})
+            law: TimeLaw = NaturalMotion.create(number("motion.b", table.get("b", 1.0)))
+        elif law_name == "speed":
+            no_unknown_keys("motion", table, common | {"speed", "max_joint_speed", "b_max", "direction"})
+            law = SpeedLaw.create(
+                speed=positive("motion.speed", require(table, "motion", "speed")),
+                max_joint_speed=positive("motion.max_joint_speed", require(table, "motion", "max_joint_speed")),
+                b_max=positive("motion.b_max", table.get("b_max", 1e6)),
+                direction=number("motion.direction", table.get("direction", 1.0)),
+            )
+        else:
+            raise ScenarioError(f"motion.law: unknown law {law_name!r} (known: natural, speed)")
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise in_section("motion", exc) from None
     correction = table.get("correction", True)
     if isinstance(correction, bool):
         iterations = int(correction)

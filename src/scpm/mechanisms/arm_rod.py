@@ -90,19 +90,15 @@ class ArmRodLegs:
         [m/s^2] in the base frame; errors name the ``dynamics.*`` field.
         """
         n = len(np.asarray(self.l))
-        arm, arm_i = check_masses("dynamics.arm_masses", arm_masses, n), check_masses("dynamics.arm_inertias", arm_inertias, n)
-        rod, rod_i = check_masses("dynamics.rod_masses", rod_masses, n), check_masses("dynamics.rod_inertias", rod_inertias, n)
-        plate = check_masses("dynamics.platform_mass", platform_mass)
+        arm, arm_i = check_masses("arm_masses", arm_masses, n), check_masses("arm_inertias", arm_inertias, n)
+        rod, rod_i = check_masses("rod_masses", rod_masses, n), check_masses("rod_inertias", rod_inertias, n)
+        plate = check_masses("platform_mass", platform_mass)
         if plate.shape != ():
-            raise ValueError(f"dynamics.platform_mass: expected one number, got shape {plate.shape}")
-        plate_i = (
-            np.zeros((3, 3))
-            if platform_inertia is None
-            else np.diag(check_masses("dynamics.platform_inertia", platform_inertia, 3))
-        )
+            raise ValueError(f"platform_mass: expected one number, got shape {plate.shape}")
+        plate_i = np.zeros((3, 3)) if platform_inertia is None else np.diag(check_masses("platform_inertia", platform_inertia, 3))
         g = np.asarray(gravity, dtype=float)
         if g.shape != (3,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"dynamics.gravity: expected 3 finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
+            raise ValueError(f"gravity: expected 3 finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
         l, m, zero = np.asarray(self.l), np.asarray(self.m), np.zeros(n)
         along = lambda length: np.stack([0.5 * length, zero, zero], axis=1)  # noqa: E731
         chains = ChainBodies(

@@ -208,13 +208,13 @@ class FiveBar(Mechanism):
             Split the output mass between the legs, eq. (16) (the paper's choice).
         """
         # NumPy until the end: eager jnp calls would each dispatch a compiled kernel.
-        elbow = check_masses("dynamics.elbow_masses", elbow_masses, 2)
-        arm, arm_i = check_masses("dynamics.arm_masses", arm_masses, 2), check_masses("dynamics.arm_inertias", arm_inertias, 2)
-        rod, rod_i = check_masses("dynamics.rod_masses", rod_masses, 2), check_masses("dynamics.rod_inertias", rod_inertias, 2)
-        out = check_masses("dynamics.output_mass", output_mass)
+        elbow = check_masses("elbow_masses", elbow_masses, 2)
+        arm, arm_i = check_masses("arm_masses", arm_masses, 2), check_masses("arm_inertias", arm_inertias, 2)
+        rod, rod_i = check_masses("rod_masses", rod_masses, 2), check_masses("rod_inertias", rod_inertias, 2)
+        out = check_masses("output_mass", output_mass)
         g = np.asarray(gravity, dtype=float)
         if g.shape != (2,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"dynamics.gravity: expected 2 finite numbers [m/s^2], got {list(gravity)}")
+            raise ValueError(f"gravity: expected 2 finite numbers [m/s^2], got {list(gravity)}")
         l, m, zero = np.asarray(self.l), np.asarray(self.m), np.zeros(2)
         chains = ChainBodies(
             mass=device_array(np.stack([elbow, arm, rod], axis=1)),

@@ -283,23 +283,23 @@ class ThreeRRR(Mechanism):
             equation of motion of its own.
         """
         # NumPy until the end: eager jnp calls would each dispatch a compiled kernel.
-        arm, rod = check_masses("dynamics.arm_masses", arm_masses, 3), check_masses("dynamics.rod_masses", rod_masses, 3)
-        arm_i = check_masses("dynamics.arm_inertias", arm_inertias, 3)
-        rod_i = check_masses("dynamics.rod_inertias", rod_inertias, 3)
-        plate_m = check_masses("dynamics.plate_mass", plate_mass)
-        plate_i = check_masses("dynamics.plate_inertia", plate_inertia)
+        arm, rod = check_masses("arm_masses", arm_masses, 3), check_masses("rod_masses", rod_masses, 3)
+        arm_i = check_masses("arm_inertias", arm_inertias, 3)
+        rod_i = check_masses("rod_inertias", rod_inertias, 3)
+        plate_m = check_masses("plate_mass", plate_mass)
+        plate_i = check_masses("plate_inertia", plate_inertia)
         for field, value in (("plate_mass", plate_m), ("plate_inertia", plate_i)):
             if value.shape != ():
-                raise ValueError(f"dynamics.{field}: expected one number, got shape {value.shape}")
+                raise ValueError(f"{field}: expected one number, got shape {value.shape}")
         position = np.asarray(link_mass_position, dtype=float)
         if position.shape != () or not np.isfinite(position) or not 0.0 <= position <= 1.0:
             raise ValueError(
-                f"dynamics.link_mass_position: expected one number in [0, 1] (fraction of the link length), "
+                f"link_mass_position: expected one number in [0, 1] (fraction of the link length), "
                 f"got {np.asarray(link_mass_position).tolist()}"
             )
         g = np.asarray(gravity, dtype=float)
         if g.shape != (2,) or not np.all(np.isfinite(g)):
-            raise ValueError(f"dynamics.gravity: expected 2 finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
+            raise ValueError(f"gravity: expected 2 finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
         l, m, zero = np.asarray(self.l), np.asarray(self.m), np.zeros(3)
         chains = ChainBodies(
             mass=device_array(np.stack([arm, rod], axis=1)),

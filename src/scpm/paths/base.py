@@ -68,17 +68,15 @@ class LinePath(Path):
         point = np.asarray(point, dtype=float)  # NumPy: no compiled dispatch for a check
         direction = np.asarray(direction, dtype=float)
         if point.ndim != 1:
-            raise ValueError(f"path.point: expected a vector, got shape {tuple(point.shape)}")
+            raise ValueError(f"point: expected a vector, got shape {tuple(point.shape)}")
         if direction.shape != point.shape:
-            raise ValueError(
-                f"path.direction: expected {point.shape[0]} values like path.point, got shape {tuple(direction.shape)}"
-            )
+            raise ValueError(f"direction: expected {point.shape[0]} values like point, got shape {tuple(direction.shape)}")
         for name, value in (("point", point), ("direction", direction)):
             if not np.all(np.isfinite(value)):
-                raise ValueError(f"path.{name}: values must be finite numbers, got {value.tolist()}")
+                raise ValueError(f"{name}: values must be finite numbers, got {value.tolist()}")
         largest = np.max(np.abs(direction))
         if not largest > 0.0:
-            raise ValueError("path.direction: must be a non-zero vector")
+            raise ValueError("direction: must be a non-zero vector")
         direction = direction / largest  # scale first: the norm of a huge vector overflows
         return cls(point0=device_array(point), direction=device_array(direction / np.linalg.norm(direction)))
 

@@ -23,9 +23,9 @@ from scpm.se3 import exp_so3, pose_vector
 def _vector3(field: str, value) -> np.ndarray:
     arr = np.asarray(value, dtype=float)  # NumPy: no compiled dispatch for a check
     if arr.shape != (3,):
-        raise ValueError(f"path.{field}: expected 3 values, got shape {tuple(arr.shape)}")
+        raise ValueError(f"{field}: expected 3 values, got shape {tuple(arr.shape)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"path.{field}: values must be finite numbers, got {arr.tolist()}")
+        raise ValueError(f"{field}: values must be finite numbers, got {arr.tolist()}")
     return arr
 
 
@@ -68,7 +68,7 @@ class PoseLinePath(Path):
         point, rotation = _vector3("point", point), _vector3("rotation", rotation)
         direction, rate = _vector3("direction", direction), _vector3("rotation_rate", rotation_rate)
         if not (np.any(direction != 0.0) or np.any(rate != 0.0)):
-            raise ValueError("path.direction: direction and rotation_rate are both zero: the path does not move")
+            raise ValueError("direction: direction and rotation_rate are both zero: the path does not move")
         return cls(
             point0=device_array(point),
             rotation0=exp_so3(device_array(rotation)),

@@ -38,12 +38,14 @@ import numpy as np
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import trajectory_dynamics, with_dynamics
+from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.planner.consistency import torque_parts_batch
 from scpm.planner.timelaw import PlannedLaw
-from scpm.sc.events import DenseOutput, Event, EventOptions
+from scpm.sc.dense import DenseOutput
+from scpm.sc.events import Event, EventOptions
 from scpm.sc.integrator import SimulationResult, integrate
 from scpm.sc.nullspace import null_vector
 from scpm.sc.simulate import simulate
@@ -546,11 +548,7 @@ def plan_time_law(
     sigma_user = _sigma_of_user(user)
     user_ratio = np.max(np.abs(user["tau"]) / limits.torque, axis=1)
     # An undetermined verdict is planned like an infeasible one: never crossed unplanned.
-    targets = [
-        i
-        for i, e in enumerate(user.events)
-        if (e.dynamics or {}).get("torque_verdict") in ("torque_infeasible", "torque_undetermined")
-    ]
+    targets = [i for i, e in enumerate(user.events) if e.torque_verdict in (TorqueVerdict.INFEASIBLE, TorqueVerdict.UNDETERMINED)]
 
     def fail(reason, windows=()):
         return PlanResult(feasible=False, reason=reason, user=user, planned=None, law=None, windows=list(windows), fine=[])

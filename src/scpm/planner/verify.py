@@ -20,7 +20,7 @@ from scpm._cache import cached_jit
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.forward import forward_dynamics_batch, replay
 from scpm.dynamics.kinematics import chain_state
-from scpm.sc.events import DenseOutput
+from scpm.sc.dense import DenseOutput
 
 
 @cached_jit

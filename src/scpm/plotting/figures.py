@@ -56,7 +56,7 @@ def draw_snapshot(ax, mechanism: Mechanism, event, trace: np.ndarray) -> None:
         ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
     ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
     ax.set_aspect("equal")
-    verdict = (event.dynamics or {}).get("torque_verdict", "").replace("torque_", "torque ")
+    verdict = event.torque_verdict.value.replace("torque_", "torque ") if event.dynamics else ""
     caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
     ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
     ax.tick_params(labelsize=6)
@@ -101,7 +101,7 @@ def trajectory_figure(
     """Draw the trajectory figure into ``file`` (PNG) and return its path."""
     snapshots = _representative_events(result, max_snapshots)
     n_snap = max(len(snapshots), 1)
-    has_torque = "tau" in result.arrays
+    has_torque = result.trajectory.has_dynamics
     rows = 6 if has_torque else 5  # the last but one is a spacer above the snapshots
     width = max(10.0, 2.2 * n_snap)
     # The snapshot row as tall as the mechanism drawn to scale in its panel, no taller.

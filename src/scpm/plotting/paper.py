@@ -14,6 +14,7 @@ from pathlib import Path as FilePath
 
 import numpy as np
 
+from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.plotting.figures import KIND_COLORS, _mark_events, _representative_events, draw_snapshot, plt, save_figure
 from scpm.reproduce.examples import ZOOM_HALF_WIDTH, ZOOM_STEP, ExampleRun
 
@@ -88,7 +89,7 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
     for event in run.dk_events:
         peak = run.peak_near(event)
         # A consistent crossing has no peak to point at, only the regular torque.
-        if peak > limit and (event.dynamics or {}).get("torque_verdict") != "torque_consistent":
+        if peak > limit and event.torque_verdict != TorqueVerdict.CONSISTENT:
             ax_tau.annotate(
                 f"peak {peak:.1e}",
                 (event.t, limit),
@@ -128,10 +129,10 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
             ax.set_yticks(_symlog_ticks(linthresh, peak))
             ax.minorticks_off()
         ax.axvline(0.0, color=KIND_COLORS[zoom.event.kind.value], lw=0.8, alpha=0.6)
-        d = zoom.event.dynamics or {}
+        limit = zoom.event.dynamics.limit if zoom.event.dynamics else None
         law = (
-            f"\n|tau| ~ {d['blowup_coefficient']:.2g} |t - t*|^-{d['blowup_exponent']}"
-            if d.get("torque_verdict") == "torque_infeasible"
+            f"\n|tau| ~ {limit.blowup_coefficient:.2g} |t - t*|^-{limit.blowup_exponent}"
+            if limit is not None and limit.verdict == TorqueVerdict.INFEASIBLE
             else ""
         )
         ax.set_title(f"zoom at {zoom.event.kind.value.replace('_', ' ')}\nt = {zoom.event.t:.3f} s{law}", fontsize=8)

@@ -22,10 +22,11 @@ import numpy as np
 
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.reduced import ILL_CONDITIONED
+from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import Scenario, run_scenario
 from scpm.reproduce.claims import DK_KINDS, Claim, angle_distance, direction_reversals, sign_changes
-from scpm.sc.events import DenseOutput, Event
+from scpm.sc.events import Event
 from scpm.sc.integrator import SimulationResult, Status
 
 ZOOM_HALF_WIDTH = 0.05
@@ -168,10 +169,9 @@ def run_example(name: str, *, scenario: Scenario | None = None) -> ExampleRun:
     dk = [e for e in result.events if e.kind.value in DK_KINDS]
     zooms = []
     if dk:
-        dense = DenseOutput(mech, path, law, result.t, result.q, scenario.correction_iterations, 1e-12)
         offsets = ZOOM_STEP * np.arange(-round(ZOOM_HALF_WIDTH / ZOOM_STEP), round(ZOOM_HALF_WIDTH / ZOOM_STEP) + 1)
         grids = [np.clip(e.t + offsets, result.t[0], result.t[-1]) for e in dk]
-        states = dense.describe(np.concatenate(grids))["q"]
+        states = result.sol(np.concatenate(grids))
         fine = trajectory_dynamics(mech, params, path, law, states)
         for j, (event, grid) in enumerate(zip(dk, grids)):
             rows = slice(j * len(offsets), (j + 1) * len(offsets))
@@ -191,8 +191,12 @@ def _step_sweep(scenario: Scenario, result: SimulationResult) -> dict:
     sweep = {}
     for step in SWEEP_STEPS:
         run = result if step == scenario.step else run_scenario(dataclasses.replace(scenario, step=step))
-        sweep[step] = [(e.t, e.dynamics["torque_verdict"]) for e in run.events if e.source in ("dk", "dk+ik") and e.dynamics]
+        sweep[step] = [(e.t, e.torque_verdict.value) for e in run.events if e.dynamics is not None]
     return sweep
+
+
+CHATTER_SIGN_CHANGES = 3
+"""Sign changes of a torque component near a dual self-motion that count as chattering."""
 
 
 def check_claims(run: ExampleRun) -> list[Claim]:
@@ -217,15 +221,17 @@ def _reverses(run: ExampleRun, event: Event) -> bool:
 
 
 def _verdict(event: Event) -> str:
-    return (event.dynamics or {}).get("torque_verdict", "none")
+    return event.torque_verdict.value if event.dynamics else "none"
 
 
 def _blowup(event: Event) -> str:
     """The torque's growth law at a DK event, from its singular limit."""
-    d = event.dynamics or {}
-    if d.get("torque_verdict") != "torque_infeasible":
-        return f"bounded (det order {d.get('det_order')}, numerator order {d.get('numerator_order')})"
-    return f"|tau| ~ {d['blowup_coefficient']:.3g} |t - t*|^-{d['blowup_exponent']}"
+    if event.dynamics is None:
+        return "bounded (det order None, numerator order None)"
+    limit = event.dynamics.limit
+    if limit.verdict != TorqueVerdict.INFEASIBLE:
+        return f"bounded (det order {limit.det_order}, numerator order {limit.numerator_order})"
+    return f"|tau| ~ {limit.blowup_coefficient:.3g} |t - t*|^-{limit.blowup_exponent}"
 
 
 def _elbows(run: ExampleRun, event: Event) -> np.ndarray:
@@ -305,8 +311,10 @@ def _fig2_claims(run: ExampleRun) -> list[Claim]:
                 f"(a fourth-order zero), but the exact torque on the fine grid changes sign {sign} time(s) "
                 f"per component with {reversals} turning points; with numerical differentiation at the "
                 f"0.01 s samples within 0.2 s: {numerical_sign} sign change(s).",
-                False,
-                "Not seen here: the torque has one sharp, smooth peak with one sign change. The long "
+                sign >= CHATTER_SIGN_CHANGES,
+                ""
+                if sign >= CHATTER_SIGN_CHANGES
+                else "Not seen here: the torque has one sharp, smooth peak with few sign changes. The long "
                 "near-zero stretch of det D_x f is real (fourth-order zero), so an integrator or a "
                 "differentiation scheme that is not exact there can chatter; the SC motion itself "
                 "does not.",
@@ -420,12 +428,12 @@ def _fig5_claims(run: ExampleRun) -> list[Claim]:
                 "aligned_consistent",
                 "There (20), and so the equation of motion, is well-conditioned: the torque graph is smooth "
                 "and the motion through this singularity is feasible.",
-                f"verdict {_verdict(aligned)}: t^T (d_x - h) = {aligned.dynamics['consistency_residual']:.1e}, "
+                f"verdict {_verdict(aligned)}: t^T (d_x - h) = {aligned.dynamics.consistency_residual:.1e}, "
                 f"torque {_blowup(aligned)}; on the fine grid (+-{ZOOM_HALF_WIDTH} s) max |tau| = "
                 f"{peak:.2f} N m against {edges:.2f} N m at the window's ends (no peak), {reversals} turning point(s).",
                 _verdict(aligned) == "torque_consistent" and peak <= 2.0 * edges and reversals <= 2,
                 "D_x f itself is singular there (cond(D_x f) = "
-                f"{aligned.dynamics['cond_dk']:.1e}); what stays well-conditioned is the torque, because the "
+                f"{aligned.dynamics.cond_dk:.1e}); what stays well-conditioned is the torque, because the "
                 "right-hand side of (20) is orthogonal to the kernel of D_x f.",
             )
         )

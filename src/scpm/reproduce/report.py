@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path as FilePath
 
 from scpm._files import atomic_write_text
+from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.reproduce.claims import Claim
 from scpm.reproduce.examples import ExampleRun
 
@@ -42,7 +43,7 @@ def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str
         "|---|---|---|---|",
     ]
     for event in result.events:
-        verdict = (event.dynamics or {}).get("torque_verdict", "")
+        verdict = event.torque_verdict.value if event.dynamics else ""
         lines.append(f"| {event.t:.4f} | {event.kind.value} | ({', '.join(f'{v:+.4f}' for v in event.x)}) | {verdict} |")
     lines += _step_section(run)
     lines += [
@@ -76,11 +77,11 @@ def _step_section(run: ExampleRun) -> list[str]:
         "|---|---|" + "---|" * len(steps) + "---|",
     ]
     for event, found in rows:
-        d = event.dynamics or {}
+        limit = event.dynamics.limit
         law = (
-            f"\\|tau\\| ~ {d['blowup_coefficient']:.3g} \\|t - t*\\|^-{d['blowup_exponent']}"
-            if d.get("torque_verdict") == "torque_infeasible"
-            else f"bounded (det D_x f of order {d.get('det_order')})"
+            f"\\|tau\\| ~ {limit.blowup_coefficient:.3g} \\|t - t*\\|^-{limit.blowup_exponent}"
+            if limit.verdict == TorqueVerdict.INFEASIBLE
+            else f"bounded (det D_x f of order {limit.det_order})"
         )
         cells = [v or "not found" for v in found]
         lines.append(f"| {event.t:.4f} | {event.kind.value} | " + " | ".join(cells) + f" | {law} |")

@@ -7,8 +7,8 @@ fourth-order zero of det D_x f at the five-bar's coincident elbows) of
 * det D_theta f = v0, the inverse-kinematics (IK) determinant,
 
 plus the approach to a stationary point (n(q) -> 0). Candidates are screened on the
-samples, then located by bisection on a dense output (one RK4 step of the SC flow from
-the nearest sample, projected onto h(q) = 0), compiled and batched over all candidates.
+samples, then located by bisection on the dense output (:mod:`scpm.sc.dense`), compiled
+and batched over all candidates.
 A crossing is the root of the (normalised) determinant; a touching is the root of its
 time derivative, kept only where the determinant reaches zero there.
 
@@ -24,28 +24,30 @@ normalised by prod_i |row_i of D_q h| (elements in [-1, 1], see ``row_scale``):
 * ``stationary_point``: n = 0;
 * ``dk_masked``: det D_x f = 0 with x' outside Ker D_x f: v0 != 0 and some v_i != 0;
 * ``ik_dk_simultaneous``: both determinants vanish and n != 0.
+
+:func:`locate_events` is the one implementation, for one run (:func:`find_events`) and
+for the many runs of a batch (:mod:`scpm.studies.batch`) alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
-from functools import partial
+from typing import TYPE_CHECKING, Protocol
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from scpm._arrays import device_array
-from scpm._cache import cached_jit
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
-from scpm.sc.integrator import project_to_closure, rk4_step, velocity
-from scpm.sc.nullspace import augmented_jacobian, dk_measure, null_vector_from_jacobian, output_jacobian, row_scale
+from scpm.sc.dense import DenseOutput
 from scpm.sc.timelaw import TimeLaw
 
+if TYPE_CHECKING:  # type only: the dynamics layer fills Event.dynamics
+    from scpm.dynamics.analysis import EventDynamics
+    from scpm.dynamics.singular_limit import TorqueVerdict
 
-class EventKind(str, enum.Enum):
+
+class EventKind(enum.StrEnum):
     """Kinds of singularity event (paper sections 2.2 and 3)."""
 
     TRIVIAL_SELF_MOTION = "trivial_self_motion"
@@ -53,6 +55,28 @@ class EventKind(str, enum.Enum):
     STATIONARY_POINT = "stationary_point"
     DK_MASKED = "dk_masked"
     IK_DK_SIMULTANEOUS = "ik_dk_simultaneous"
+
+
+class EventSource(enum.StrEnum):
+    """Which test found an event: a zero of det D_x f, of det D_theta f, of both, or n -> 0."""
+
+    DK = "dk"
+    IK = "ik"
+    DK_IK = "dk+ik"
+    STATIONARY = "stationary"
+
+    @property
+    def is_dk(self) -> bool:
+        """Whether det D_x f vanishes there (the events that get a torque verdict)."""
+        return self in (EventSource.DK, EventSource.DK_IK)
+
+
+class Contact(enum.StrEnum):
+    """How the trajectory meets the singularity."""
+
+    CROSSING = "crossing"  # the determinant changes sign
+    TOUCHING = "touching"  # a zero without sign change (an even-order zero)
+    APPROACH = "approach"  # asymptotic approach to a stationary point
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,11 +112,10 @@ class Event:
     t, s : float
         Time [s] and path parameter.
     kind : EventKind
-    source : str
-        ``"dk"``, ``"ik"``, ``"dk+ik"`` or ``"stationary"``: which test found it.
-    contact : str
-        ``"crossing"`` (sign change), ``"touching"`` (zero without sign change) or
-        ``"approach"`` (asymptotic approach to a stationary point).
+    source : EventSource
+        Which test found it.
+    contact : Contact
+        Crossing, touching or approach.
     x : ndarray, shape (n,)
     theta_a : ndarray, shape (n,)
     null_vector : ndarray, shape (n+1,)
@@ -101,15 +124,15 @@ class Event:
         Output and active-joint velocities at the event.
     dk_measure, ik_measure : float
         det D_x f / prod |rows| and v0 / prod |rows of D_q h| at the event.
-    dynamics : dict, optional
-        Torque verdict of a DK event (see :func:`scpm.dynamics.analysis.torque_verdicts`).
+    dynamics : EventDynamics, optional
+        The torque's behaviour at a DK event (:func:`scpm.dynamics.analysis.with_dynamics`).
     """
 
     t: float
     s: float
     kind: EventKind
-    source: str
-    contact: str
+    source: EventSource
+    contact: Contact
     x: np.ndarray
     theta_a: np.ndarray
     null_vector: np.ndarray
@@ -117,18 +140,27 @@ class Event:
     dtheta_a: np.ndarray
     dk_measure: float
     ik_measure: float
-    dynamics: dict | None = None
+    dynamics: EventDynamics | None = None
+
+    @property
+    def q(self) -> np.ndarray:
+        """[s, theta_a] at the event, shape (n+1,)."""
+        return np.concatenate([[self.s], self.theta_a])
+
+    @property
+    def torque_verdict(self) -> TorqueVerdict | None:
+        """The torque verdict of a DK event analysed with dynamics, else None."""
+        return None if self.dynamics is None else self.dynamics.limit.verdict
 
     def to_dict(self) -> dict:
-        """Plain JSON types; a DK event analysed for torque adds ``consistency_residual``,
-        ``kernel``, ``cond_dk`` and the torque verdict's fields (``torque_verdict``,
-        ``det_order``, ``numerator_order``, ``blowup_exponent``, ...)."""
+        """Plain JSON types; a DK event analysed for torque adds the fields of
+        :meth:`scpm.dynamics.analysis.EventDynamics.to_dict`."""
         return {
             "t": self.t,
             "s": self.s,
             "kind": self.kind.value,
-            "source": self.source,
-            "contact": self.contact,
+            "source": self.source.value,
+            "contact": self.contact.value,
             "x": self.x.tolist(),
             "theta_a": self.theta_a.tolist(),
             "null_vector": self.null_vector.tolist(),
@@ -136,164 +168,205 @@ class Event:
             "dtheta_a": self.dtheta_a.tolist(),
             "dk_measure": self.dk_measure,
             "ik_measure": self.ik_measure,
-            **(self.dynamics or {}),
+            **(self.dynamics.to_dict() if self.dynamics is not None else {}),
         }
 
 
-def event_measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
-    """[dk_measure, ik_measure, joint_share] at q; each dimensionless.
+class RunsDenseOutput(Protocol):
+    """Dense output of one or many runs, each query naming its run (see :class:`DenseOutput`)."""
 
-    joint_share = |v_1..n|^2 / (|v_1..n|^2 + |g'|^2 v0^2) in [0, 1] vanishes exactly where
-    the active joints stand still while the output moves (dual self-motion).
+    def describe(self, runs: np.ndarray, times: np.ndarray) -> dict[str, np.ndarray]: ...
+
+    def roots(self, runs: np.ndarray, lo, hi, which, derivative) -> np.ndarray: ...
+
+
+@dataclasses.dataclass(frozen=True)
+class LocatedEvents:
+    """The events of one or many runs, flat and in time order within each run.
+
+    Attributes
+    ----------
+    runs : ndarray of int, shape (M,)
+        Run of each event.
+    t : ndarray, shape (M,)
+        Event times [s].
+    kind, source, contact : list, length M
+        :class:`EventKind`, :class:`EventSource` and :class:`Contact` of each event.
+    described : dict of ndarray
+        The dense output at each event (keys of :meth:`DenseOutput.describe`, leading size M).
     """
-    d_q_h = augmented_jacobian(mech, path, q)
-    null = null_vector_from_jacobian(d_q_h)
-    tiny = jnp.finfo(q.dtype).tiny
-    x = path.point(q[0])
-    joints = jnp.sum(null[1:] ** 2)
-    output = jnp.sum(path.tangent(q[0]) ** 2) * null[0] ** 2
-    return jnp.stack(
-        [
-            dk_measure(output_jacobian(mech, x, q[1:])),
-            null[0] / jnp.maximum(row_scale(d_q_h), tiny),
-            joints / jnp.maximum(joints + output, tiny),
-        ]
+
+    runs: np.ndarray
+    t: np.ndarray
+    kind: list[EventKind]
+    source: list[EventSource]
+    contact: list[Contact]
+    described: dict[str, np.ndarray]
+
+
+_MEASURES = (EventSource.DK, EventSource.IK)  # measure index 0 and 1 of the dense output
+
+
+def _candidates(measures: np.ndarray, n_valid: np.ndarray, screen: float):
+    """Sample brackets to refine, for every run at once.
+
+    A sign change in [k, k+1] gives a crossing candidate at k, a small local minimum of
+    |measure| at k a touching candidate, an exact zero at an inner sample a crossing.
+    Returns (run, sample k, measure index, touching) arrays, one entry per candidate.
+    """
+    runs, ks, which, touching = [], [], [], []
+    k = np.arange(measures.shape[1])[None, :]
+    for index in range(len(_MEASURES)):
+        values = measures[:, :, index]
+        sign = np.sign(values)
+        pair_ok = (k[:, :-1] + 1) < n_valid[:, None]
+        crossing = (sign[:, :-1] * sign[:, 1:] < 0) & pair_ok
+        mag = np.abs(values)
+        inner_ok = (k[:, 1:-1] >= 1) & (k[:, 1:-1] < n_valid[:, None] - 1)
+        left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
+        is_min = (mid <= left) & (mid < right) & (mid < screen)
+        same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
+        touch = is_min & same & inner_ok
+        exact = (sign[:, 1:-1] == 0) & inner_ok
+        for mask, offset, is_touch in ((crossing, 0, False), (touch, 1, True), (exact, 1, False)):
+            r, c = np.nonzero(mask)
+            runs.append(r)
+            ks.append(c + offset)
+            which.append(np.full(len(r), index))
+            touching.append(np.full(len(r), is_touch))
+    return tuple(np.concatenate(a) for a in (runs, ks, which, touching))
+
+
+def _merge(runs, times, sources, contacts, n_runs: int, window: float) -> list[list[tuple[float, EventSource, Contact]]]:
+    """Per run, the located zeros in time order, a DK and an IK zero within ``window`` [s] merged into one."""
+    merged: list[list[tuple[float, EventSource, Contact]]] = [[] for _ in range(n_runs)]
+    for i in np.lexsort((times, runs)):
+        events = merged[runs[i]]
+        time, source, contact = float(times[i]), sources[i], contacts[i]
+        if events and abs(time - events[-1][0]) <= window:
+            prev_time, prev_source, prev_contact = events[-1]
+            if prev_source != source:
+                keep_time = time if source == EventSource.IK else prev_time  # IK zeros are simple: locate there
+                events[-1] = (keep_time, EventSource.DK_IK, prev_contact if prev_contact == contact else Contact.CROSSING)
+            continue
+        events.append((time, source, contact))
+    return merged
+
+
+def _classify(described: dict[str, np.ndarray], sources: list[EventSource], options: EventOptions) -> list[EventKind]:
+    """Paper section 2.2 and Proposition 2, on the normalised null vector at each event."""
+    nu, values = described["normalized"], described["values"]
+    dk = np.array([s.is_dk for s in sources])
+    ik = np.array([s in (EventSource.IK, EventSource.DK_IK) for s in sources])
+    zero = np.abs(nu) <= options.zero_tol
+    dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | dk
+    ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | ik
+    kinds = []
+    for i in range(len(sources)):
+        if np.all(zero[i]):
+            kinds.append(EventKind.STATIONARY_POINT)
+        elif ik_singular[i] and dk_singular[i]:
+            kinds.append(EventKind.IK_DK_SIMULTANEOUS)
+        elif ik_singular[i]:
+            kinds.append(EventKind.TRIVIAL_SELF_MOTION)
+        elif np.all(zero[i, 1:]):
+            kinds.append(EventKind.DUAL_SELF_MOTION)
+        else:
+            kinds.append(EventKind.DK_MASKED)
+    return kinds
+
+
+def locate_events(
+    dense: RunsDenseOutput,
+    t: np.ndarray,
+    measures: np.ndarray,
+    n_valid: np.ndarray,
+    stationary: np.ndarray,
+    options: EventOptions,
+) -> LocatedEvents:
+    """Locate and classify the singularity events of one or many sampled runs.
+
+    Parameters
+    ----------
+    dense : RunsDenseOutput
+        The runs' dense output.
+    t : ndarray, shape (B, N)
+        Sample times of each run [s], uniformly spaced; rows past ``n_valid`` are ignored.
+    measures : ndarray, shape (B, N, 2)
+        ``dk_measure`` and ``ik_measure`` at the samples.
+    n_valid : ndarray of int, shape (B,)
+        Valid samples of each run.
+    stationary : ndarray of bool, shape (B,)
+        Runs that ended at the approach to a stationary point (an event at their last sample).
+    """
+    n_runs = len(n_valid)
+    runs, ks, which, touching = _candidates(measures, n_valid, options.screen)
+    enough = n_valid[runs] >= 3
+    runs, ks, which, touching = runs[enough], ks[enough], which[enough], touching[enough]
+    last = n_valid - 1
+    lo = t[runs, ks - touching]
+    hi = t[runs, np.minimum(ks + 1, last[runs])]
+    times = dense.roots(runs, lo, hi, which, touching)
+    keep = np.isfinite(times)
+    located = np.nonzero(keep)[0]
+    if located.size:
+        # A touching is an extremum of the determinant: an event only where it reaches zero.
+        at = dense.describe(runs[located], times[located])["values"][np.arange(located.size), which[located]]
+        keep[located[touching[located] & (np.abs(at) > options.singular_tol)]] = False
+    runs, times, which, touching = runs[keep], times[keep], which[keep], touching[keep]
+
+    # A dual self-motion is where the active joints stand still: a simple zero of
+    # joint_share, located far more sharply than a high-order zero of det D_x f.
+    dk = np.nonzero(which == 0)[0]
+    if dk.size:
+        r, centre = runs[dk], times[dk]
+        step = t[r, 1] - t[r, 0]
+        near = dense.roots(
+            r,
+            np.maximum(t[r, 0], centre - step),
+            np.minimum(t[r, last[r]], centre + step),
+            np.full(dk.size, 2),
+            np.ones(dk.size, bool),
+        )
+        ok = np.isfinite(near)
+        if ok.any():
+            share = dense.describe(r[ok], near[ok])["values"][:, 2]
+            moved = share <= options.zero_tol**2
+            times[dk[ok][moved]] = near[ok][moved]
+
+    sources = [_MEASURES[w] for w in which]
+    contacts = [Contact.TOUCHING if touch else Contact.CROSSING for touch in touching]
+    merged = _merge(runs, times, sources, contacts, n_runs, max(1e3 * options.time_tol, 1e-9))
+    for r in np.nonzero(stationary)[0]:
+        merged[r].append((float(t[r, last[r]]), EventSource.STATIONARY, Contact.APPROACH))
+    for events in merged:
+        events.sort(key=lambda e: e[0])
+    flat_runs = np.array([r for r in range(n_runs) for _ in merged[r]], dtype=int)
+    flat = [e for events in merged for e in events]
+    if not flat:
+        return LocatedEvents(flat_runs, np.zeros(0), [], [], [], {})
+    described = dense.describe(flat_runs, np.array([e[0] for e in flat]))
+    return LocatedEvents(
+        runs=flat_runs,
+        t=np.array([e[0] for e in flat]),
+        kind=_classify(described, [e[1] for e in flat], options),
+        source=[e[1] for e in flat],
+        contact=[e[2] for e in flat],
+        described=described,
     )
 
 
-def _state_at(mech, path, law, samples, t0, step, time, correction_iterations):
-    """Dense output: q(time) by one RK4 step from the nearest sample, projected onto h = 0."""
-    k = jnp.clip(jnp.round((time - t0) / step).astype(int), 0, samples.shape[0] - 1)
-    q = rk4_step(mech, path, law, samples[k], time - (t0 + k * step))
-    if correction_iterations:
-        q = project_to_closure(mech, path, q, correction_iterations)
-    return q
+class _OneRun:
+    """A :class:`DenseOutput` seen as the dense output of run 0 of a batch of one."""
 
+    def __init__(self, dense: DenseOutput):
+        self.dense = dense
 
-def _describe_one(mech, path, law, samples, t0, step, time, correction_iterations):
-    q = _state_at(mech, path, law, samples, t0, step, time, correction_iterations)
-    dq = velocity(mech, path, law, q)
-    values, rates = jax.jvp(partial(event_measures, mech, path), (q,), (dq,))
-    d_q_h = augmented_jacobian(mech, path, q)
-    null = null_vector_from_jacobian(d_q_h)
-    normalized = null / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
-    return {
-        "q": q,
-        "dq": dq,
-        "x": path.point(q[0]),
-        "dx": path.tangent(q[0]) * dq[0],
-        "values": values,
-        "rates": rates,
-        "null": null,
-        "normalized": normalized,
-    }
+    def describe(self, runs, times):
+        return self.dense.describe(times)
 
-
-def locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
-    """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
-
-    One loop evaluates the dense output once per pass: pass 0 at lo, passes
-    1..iterations at the bracket's midpoint, the last pass at the final midpoint, whose
-    description is returned. With ``iterations = 0`` and lo = hi it only describes the
-    state at lo. The heavy description is thus traced once per process.
-    """
-    # jit-wrapped so that eval_shape and the loop body share one trace of the description
-    describe = jax.jit(partial(_describe_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations))
-
-    def body(k, carry):
-        lo, hi, f_lo, _ = carry
-        mid = 0.5 * (lo + hi)
-        d = describe(jnp.where(k == 0, lo, mid))
-        f = jnp.where(derivative, d["rates"][which], d["values"][which])
-        bisecting = (k > 0) & (k <= iterations)
-        same = jnp.sign(f) == jnp.sign(f_lo)
-        lo = jnp.where(bisecting & same, mid, lo)
-        hi = jnp.where(bisecting & ~same, mid, hi)
-        f_lo = jnp.where(k == 0, f, jnp.where(bisecting & same, f, f_lo))
-        return lo, hi, f_lo, d
-
-    blank = jax.tree_util.tree_map(jnp.zeros_like, jax.eval_shape(describe, lo))
-    lo, hi, _, described = jax.lax.fori_loop(0, iterations + 2, body, (lo, hi, jnp.zeros_like(lo), blank))
-    return 0.5 * (lo + hi), described
-
-
-@cached_jit(static_argnames=("correction_iterations",))
-def _locate(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
-    one = partial(locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
-    return jax.vmap(one, in_axes=(0, 0, 0, 0, None))(lo, hi, which, derivative, iterations)
-
-
-class DenseOutput:
-    """Batched evaluation of the SC flow between samples, compiled once per model."""
-
-    def __init__(self, mech, path, law, t, q, correction_iterations, time_tol):
-        step = float(t[1] - t[0])
-        self.args = (mech, path, law, device_array(q), device_array(float(t[0])), device_array(step))
-        self.correction_iterations = correction_iterations
-        # Brackets are at most two steps wide; a fixed count compiles once per step size.
-        self.iterations = int(np.ceil(np.log2(2.0 * step / time_tol))) + 1
-
-    _CHUNK = 64  # one batch shape, so each compiled function is traced and compiled once
-
-    def _chunked(self, func, *columns: np.ndarray) -> list:
-        size = len(columns[0])
-        outputs = []
-        for start in range(0, size, self._CHUNK):
-            part = [c[start : start + self._CHUNK] for c in columns]
-            pad = self._CHUNK - len(part[0])
-            part = [np.concatenate([c, np.repeat(c[-1:], pad, axis=0)]) for c in part]
-            outputs.append((func(*(device_array(c) for c in part)), len(part[0]) - pad))
-        return outputs
-
-    def _run(self, lo, hi, which, derivative, iterations: int):
-        chunks = self._chunked(
-            lambda *cols: _locate(*self.args, *cols, device_array(iterations), correction_iterations=self.correction_iterations),
-            np.asarray(lo, dtype=float),
-            np.asarray(hi, dtype=float),
-            np.asarray(which, dtype=int),
-            np.asarray(derivative, dtype=bool),
-        )
-        times = np.concatenate([np.asarray(out[0])[:used] for out, used in chunks])
-        described = {k: np.concatenate([np.asarray(out[1][k])[:used] for out, used in chunks]) for k in chunks[0][0][1]}
-        return times, described
-
-    def describe(self, times) -> dict[str, np.ndarray]:
-        """State, measures, rates and null vectors at each time; arrays of leading size len(times)."""
-        times = np.asarray(times, dtype=float)
-        zeros = np.zeros(len(times), dtype=int)
-        return self._run(times, times, zeros, zeros.astype(bool), 0)[1]
-
-    def roots(self, lo, hi, which, derivative) -> np.ndarray:
-        """Bisection for sign changes of measure ``which`` (or its rate) in [lo, hi]; NaN where none."""
-        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
-        if lo.size == 0:
-            return lo
-        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-        ends = self.describe(np.concatenate([lo, hi]))
-        rows = np.arange(2 * lo.size)
-        both = np.concatenate([which, which])
-        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][rows, both], ends["values"][rows, both])
-        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
-        found, _ = self._run(lo, hi, which, derivative, self.iterations)
-        return np.where(bracketed, found, np.nan)
-
-
-def _candidates(values: np.ndarray, screen: float) -> list[tuple[str, int]]:
-    """('crossing', k) for a sign change in [k, k+1], ('touching', k) for a small local min of |values| at k."""
-    out = []
-    sign = np.sign(values)
-    for k in np.nonzero(sign[:-1] * sign[1:] < 0)[0]:
-        out.append(("crossing", int(k)))
-    mag = np.abs(values)
-    inner = np.arange(1, len(values) - 1)
-    is_min = (mag[inner] <= mag[inner - 1]) & (mag[inner] < mag[inner + 1]) & (mag[inner] < screen)
-    same_sign = (sign[inner - 1] == sign[inner]) & (sign[inner + 1] == sign[inner]) & (sign[inner] != 0)
-    for k in inner[is_min & same_sign]:
-        out.append(("touching", int(k)))
-    exact = np.nonzero(sign == 0)[0]
-    for k in exact[(exact > 0) & (exact < len(values) - 1)]:
-        out.append(("crossing", int(k)))
-    return out
+    def roots(self, runs, lo, hi, which, derivative):
+        return self.dense.roots(lo, hi, which, derivative)
 
 
 def find_events(
@@ -307,6 +380,7 @@ def find_events(
     stationary_index: int | None = None,
     correction_iterations: int = 1,
     options: EventOptions = EventOptions(),
+    dense: DenseOutput | None = None,
 ) -> list[Event]:
     """Locate and classify the singularity events of a sampled trajectory.
 
@@ -321,102 +395,38 @@ def find_events(
         determinants, see :func:`scpm.sc.nullspace.dk_measure`).
     stationary_index : int, optional
         Sample at which the integrator detected the approach to a stationary point.
+    dense : DenseOutput, optional
+        The trajectory's dense output, if already built.
 
     Returns
     -------
     list of Event, in time order.
     """
+    t = np.asarray(t, dtype=float)
     if len(t) < 3:
         return []
-    t = np.asarray(t, dtype=float)
-    dense = DenseOutput(mech, path, law, t, q, correction_iterations, options.time_tol)
-    step = float(t[1] - t[0])
-    tol = options.time_tol
-
-    lo, hi, which, derivative, sources, contacts = [], [], [], [], [], []
-    for index, source in ((0, "dk"), (1, "ik")):
-        for contact, k in _candidates(np.asarray(measures[f"{source}_measure"]), options.screen):
-            lo.append(t[k] if contact == "crossing" else t[k - 1])
-            hi.append(t[min(k + 1, len(t) - 1)])
-            which.append(index)
-            derivative.append(contact == "touching")
-            sources.append(source)
-            contacts.append(contact)
-    times = dense.roots(lo, hi, which, derivative)
-    keep = np.isfinite(times)
-    located = np.nonzero(keep)[0]
-    if located.size:
-        # A touching is an extremum of the determinant: an event only where it reaches zero.
-        at = dense.describe(times[located])["values"][np.arange(located.size), np.asarray(which)[located]]
-        keep[located[np.asarray(derivative)[located] & (np.abs(at) > options.singular_tol)]] = False
-    found = [(float(times[i]), sources[i], contacts[i]) for i in np.nonzero(keep)[0]]
-
-    # A dual self-motion is where the active joints stand still: a simple zero of
-    # joint_share, located far more sharply than a high-order zero of det D_x f.
-    dk_found = [i for i, f in enumerate(found) if f[1] == "dk"]
-    if dk_found:
-        centre = np.array([found[i][0] for i in dk_found])
-        near = dense.roots(
-            np.maximum(t[0], centre - step),
-            np.minimum(t[-1], centre + step),
-            np.full(len(dk_found), 2),
-            np.ones(len(dk_found), bool),
+    if dense is None:
+        dense = DenseOutput(mech, path, law, t, q, correction_iterations, options.time_tol)
+    stacked = np.stack([np.asarray(measures["dk_measure"]), np.asarray(measures["ik_measure"])], axis=-1)
+    stationary = stationary_index is not None
+    if stationary and stationary_index != len(t) - 1:
+        raise ValueError(f"stationary_index: the approach to a stationary point ends the run, got {stationary_index}")
+    found = locate_events(_OneRun(dense), t[None], stacked[None], np.array([len(t)]), np.array([stationary]), options)
+    d = found.described
+    return [
+        Event(
+            t=float(found.t[i]),
+            s=float(d["q"][i, 0]),
+            kind=found.kind[i],
+            source=found.source[i],
+            contact=found.contact[i],
+            x=d["x"][i].copy(),
+            theta_a=d["q"][i, 1:].copy(),
+            null_vector=d["null"][i].copy(),
+            dx=d["dx"][i].copy(),
+            dtheta_a=d["dq"][i, 1:].copy(),
+            dk_measure=float(d["values"][i, 0]),
+            ik_measure=float(d["values"][i, 1]),
         )
-        ok = np.isfinite(near)
-        if ok.any():
-            share = dense.describe(near[ok])["values"][:, 2]
-            for i, time, value in zip(np.asarray(dk_found)[ok], near[ok], share):
-                if value <= options.zero_tol**2:
-                    found[i] = (float(time), found[i][1], found[i][2])
-
-    found.sort()
-    merged: list[tuple[float, str, str]] = []
-    window = max(1e3 * tol, 1e-9)
-    for time, source, contact in found:
-        if merged and abs(time - merged[-1][0]) <= window:
-            prev_time, prev_source, prev_contact = merged[-1]
-            if prev_source != source:
-                keep_time = time if source == "ik" else prev_time  # IK zeros are simple: locate there
-                merged[-1] = (keep_time, "dk+ik", prev_contact if prev_contact == contact else "crossing")
-            continue
-        merged.append((time, source, contact))
-    if stationary_index is not None:
-        merged.append((float(t[stationary_index]), "stationary", "approach"))
-    if not merged:
-        return []
-    described = dense.describe([m[0] for m in merged])
-    events = [_classify(described, i, m, options) for i, m in enumerate(merged)]
-    return sorted(events, key=lambda e: e.t)
-
-
-def _classify(described: dict, i: int, found: tuple[float, str, str], options: EventOptions) -> Event:
-    time, source, contact = found
-    q, dq, values, null, nu = (described[k][i] for k in ("q", "dq", "values", "null", "normalized"))
-    x, dx = described["x"][i], described["dx"][i]
-    zero = np.abs(nu) <= options.zero_tol
-    dk_singular = abs(values[0]) <= options.singular_tol or source in ("dk", "dk+ik")
-    ik_singular = abs(values[1]) <= options.singular_tol or source in ("ik", "dk+ik")
-    if np.all(zero):
-        kind = EventKind.STATIONARY_POINT
-    elif ik_singular and dk_singular:
-        kind = EventKind.IK_DK_SIMULTANEOUS
-    elif ik_singular:
-        kind = EventKind.TRIVIAL_SELF_MOTION
-    elif np.all(zero[1:]):
-        kind = EventKind.DUAL_SELF_MOTION
-    else:
-        kind = EventKind.DK_MASKED
-    return Event(
-        t=float(time),
-        s=float(q[0]),
-        kind=kind,
-        source=source,
-        contact=contact,
-        x=x.copy(),
-        theta_a=q[1:].copy(),
-        null_vector=null.copy(),
-        dx=dx.copy(),
-        dtheta_a=dq[1:].copy(),
-        dk_measure=float(values[0]),
-        ik_measure=float(values[1]),
-    )
+        for i in range(len(found.t))
+    ]

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 from functools import partial
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -35,6 +36,11 @@ from scpm.sc.nullspace import (
     row_scale,
 )
 from scpm.sc.timelaw import TimeLaw
+from scpm.sc.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from scpm.sc.dense import DenseOutput
+    from scpm.sc.events import Event
 
 
 class Status(enum.IntEnum):
@@ -185,34 +191,44 @@ class SimulationResult:
 
     Attributes
     ----------
-    t : ndarray, shape (N,)
-        Time [s].
-    q : ndarray, shape (N, n+1)
-        Augmented coordinates [s, theta_a].
-    arrays : dict of ndarray
-        ``s`` (N,), ``x``, ``dx``, ``ddx`` (N, n) in path units and their time
-        derivatives, ``theta_a``, ``dtheta_a``, ``ddtheta_a`` (N, n) [rad, rad/s,
-        rad/s^2], ``theta_p`` (N, n_p) [rad], ``null_vector`` (N, n+1), ``b`` (N,),
-        ``det_dk`` = det D_x f and ``det_ik`` = det D_theta f (N,), ``dk_measure``
-        (N,) = det D_x f / prod of its row norms, ``null_normalized`` (N, n+1),
-        ``residual`` (N,) = max_i |f_i(g(s), theta_a)|.
+    trajectory : Trajectory
+        The samples, named arrays with shapes and units (:class:`scpm.sc.trajectory.Trajectory`);
+        ``result["x"]`` is ``result.trajectory.x``.
     events : list of Event
         Singularity events in time order.
     status : Status
     message : str
+    sol : DenseOutput, optional
+        The dense output: ``sol(t)`` is q at any time t [s] of the window, shape (n+1,)
+        (or (len(t), n+1) for an array of times), as scipy's ``solve_ivp`` gives.
     """
 
-    t: np.ndarray
-    q: np.ndarray
-    arrays: dict[str, np.ndarray]
-    events: list
+    trajectory: Trajectory
+    events: list[Event]
     status: Status
     message: str
+    sol: DenseOutput | None = None
+
+    @property
+    def t(self) -> np.ndarray:
+        """Sample times [s], shape (N,)."""
+        return self.trajectory.t
+
+    @property
+    def q(self) -> np.ndarray:
+        """Samples of [s, theta_a], shape (N, n+1)."""
+        return self.trajectory.q
+
+    @property
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The trajectory's arrays by name, ``t`` and ``q`` included."""
+        return self.trajectory.arrays()
 
     def __getitem__(self, name: str) -> np.ndarray:
-        if name == "t":
-            return self.t
-        return self.arrays[name]
+        value = getattr(self.trajectory, name, None) if name in Trajectory.__dataclass_fields__ else None
+        if value is None:
+            raise KeyError(name)
+        return value
 
     @property
     def success(self) -> bool:

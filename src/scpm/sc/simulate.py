@@ -9,9 +9,11 @@ import numpy as np
 from scpm._arrays import device_array
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
+from scpm.sc.dense import DenseOutput
 from scpm.sc.events import EventOptions, find_events
 from scpm.sc.integrator import STATUS_MESSAGES, SimulationResult, Status, integrate, sample_trajectory
 from scpm.sc.timelaw import TimeLaw
+from scpm.sc.trajectory import Trajectory
 
 
 def simulate(
@@ -51,12 +53,13 @@ def simulate(
     Returns
     -------
     SimulationResult
-        Samples every ``step`` seconds, time-major, with events and status.
+        Samples every ``step`` seconds, time-major, with events, status and the dense
+        output ``sol``.
     """
     if not (math.isfinite(step) and step > 0):
-        raise ValueError(f"motion.step: must be a positive number of seconds, got {step}")
+        raise ValueError(f"step: must be a positive number of seconds, got {step}")
     if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"motion.duration: must be a positive number of seconds, got {duration}")
+        raise ValueError(f"duration: must be a positive number of seconds, got {duration}")
     n_steps = max(1, int(round(duration / step)))
     q0 = device_array(q0, dtype=float)
     qs, n_valid, status = integrate(
@@ -78,6 +81,7 @@ def simulate(
     arrays["ik_measure"] = arrays["null_normalized"][:, 0]
     t = step * np.arange(n_valid)
     q = np.asarray(qs)
+    sol = DenseOutput(mech, path, law, t, q, correction_iterations, event_options.time_tol) if n_valid >= 2 else None
     events = find_events(
         mech,
         path,
@@ -88,5 +92,7 @@ def simulate(
         stationary_index=n_valid - 1 if status == Status.STATIONARY_POINT else None,
         correction_iterations=correction_iterations,
         options=event_options,
+        dense=sol,
     )
-    return SimulationResult(t=t, q=q, arrays=arrays, events=events, status=status, message=STATUS_MESSAGES[status])
+    trajectory = Trajectory(t=t, q=q, **arrays)
+    return SimulationResult(trajectory=trajectory, events=events, status=status, message=STATUS_MESSAGES[status], sol=sol)

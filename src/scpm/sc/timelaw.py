@@ -51,7 +51,7 @@ class NaturalMotion(TimeLaw):
     def create(cls, b: float = 1.0) -> NaturalMotion:
         b = float(b)
         if not math.isfinite(b) or b == 0.0:
-            raise ValueError(f"motion.b: must be a finite non-zero number, got {b}")
+            raise ValueError(f"b: must be a finite non-zero number, got {b}")
         return cls(b0=device_array(b))
 
     def b(self, q: Array, null: Array, tangent: Array) -> Array:
@@ -89,12 +89,12 @@ class SpeedLaw(TimeLaw):
 
     @classmethod
     def create(cls, speed: float, max_joint_speed: float, *, b_max: float = 1e6, direction: float = 1.0):
-        for name, value in (("motion.speed", speed), ("motion.max_joint_speed", max_joint_speed), ("motion.b_max", b_max)):
+        for name, value in (("speed", speed), ("max_joint_speed", max_joint_speed), ("b_max", b_max)):
             value = float(value)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name}: must be a positive number, got {value}")
         if float(direction) not in (1.0, -1.0):
-            raise ValueError(f"motion.direction: must be +1 or -1, got {direction}")
+            raise ValueError(f"direction: must be +1 or -1, got {direction}")
         return cls(
             speed=device_array(float(speed)),
             max_joint_speed=device_array(float(max_joint_speed)),

@@ -10,13 +10,12 @@ compiled program over the stacked pytrees of the runs:
    per-sample event measures, closure residual, cond(D_x f) and, with dynamics, the
    torques of (17)-(20) at every sample, reduced to the run's peak |tau|, min/max
    cond and max residual inside the program;
-2. vectorised candidate detection (sign changes and touchings of the normalised
-   determinants) over all samples of all runs at once (NumPy);
-3. the candidates of all runs located and described together, by the same compiled
-   bisection on the dense output as ``find_events`` (``scpm.sc.events.locate_one``),
-   vmapped over candidates, each with its run's model and a window of its samples;
-4. classification and torque verdicts as ``find_events`` and ``torque_verdicts`` do,
-   vectorised over events (the verdict states again one compiled, vmapped call).
+2. the events of all runs located and classified together by
+   :func:`scpm.sc.events.locate_events`, the implementation ``find_events`` uses, on a
+   dense output of many runs (the same compiled bisection, ``scpm.sc.dense.locate_one``,
+   vmapped over candidates, each with its run's model and a window of its samples);
+3. torque verdicts by :func:`scpm.dynamics.singular_limit.singular_limit`, as
+   ``torque_verdicts`` gives them (the expansion states in one compiled, vmapped call).
 
 So event counts, kinds and verdicts follow the single-run rules exactly (the tests
 check them run by run). Batches of located candidates are padded to powers of two so a
@@ -35,12 +34,8 @@ import numpy as np
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
 from scpm.dynamics.singular_limit import expansion_states, singular_limit
-from scpm.sc.events import (
-    EventKind,
-    EventOptions,
-    event_measures,
-    locate_one,
-)
+from scpm.sc.dense import event_measures, locate_one
+from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
 from scpm.sc.integrator import Status, integrate
 from scpm.sc.nullspace import closure, output_jacobian
 from scpm.studies.maps import determinant, gram_eigenvalues
@@ -197,6 +192,7 @@ class _Dense:
         return np.asarray(times), {k: np.asarray(v) for k, v in described.items()}
 
     def describe(self, runs, times):
+        """The dense output of run ``runs[i]`` at ``times[i]`` (keys of ``DenseOutput.describe``)."""
         times = np.asarray(times, dtype=float)
         zeros = np.zeros(len(times), int)
         return self._run(np.asarray(runs), times, times, zeros, zeros.astype(bool), bisect=False)[1]
@@ -216,129 +212,25 @@ class _Dense:
         return np.where(bracketed, found, np.nan)
 
 
-def _candidates(measures: np.ndarray, n_valid: np.ndarray, screen: float):
-    """As ``scpm.sc.events._candidates`` for every run at once.
-
-    Returns (run, sample k, which measure, touching) arrays, one entry per candidate.
-    """
-    runs, ks, which, touching = [], [], [], []
-    b, rows = measures.shape[:2]
-    k = np.arange(rows)[None, :]
-    for index in (0, 1):
-        values = measures[:, :, index]
-        sign = np.sign(values)
-        pair_ok = (k[:, :-1] + 1) < n_valid[:, None]
-        crossing = (sign[:, :-1] * sign[:, 1:] < 0) & pair_ok
-        mag = np.abs(values)
-        inner_ok = (k[:, 1:-1] >= 1) & (k[:, 1:-1] < n_valid[:, None] - 1)
-        left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
-        is_min = (mid <= left) & (mid < right) & (mid < screen)
-        same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
-        touch = is_min & same & inner_ok
-        exact = (sign[:, 1:-1] == 0) & inner_ok
-        for mask, offset, is_touch in ((crossing, 0, False), (touch, 1, True), (exact, 1, False)):
-            r, c = np.nonzero(mask)
-            runs.append(r)
-            ks.append(c + offset)
-            which.append(np.full(len(r), index))
-            touching.append(np.full(len(r), is_touch))
-    return tuple(np.concatenate(a) for a in (runs, ks, which, touching))
-
-
 def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None):
-    """Events and torque verdicts of every run of a simulated chunk, as ``find_events`` + ``torque_verdicts``.
+    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``singular_limit``.
 
     Returns
     -------
     list of list of dict
-        Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact``, and for
-        DK events the fields of :class:`scpm.dynamics.singular_limit.SingularLimit`.
+        Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact`` (strings),
+        and for DK events the fields of :class:`scpm.dynamics.singular_limit.SingularLimit`.
     """
-    options = structure.event_options
-    b = q.shape[0]
-    dense = _Dense(models, q, n_valid, step, structure.correction_iterations, options.time_tol)
-    t_last = (n_valid - 1) * step
-    runs, ks, which, touching = _candidates(measures, n_valid, options.screen)
-    enough = n_valid[runs] >= 3
-    runs, ks, which, touching = runs[enough], ks[enough], which[enough], touching[enough]
-    st = step[runs]
-    lo = np.where(touching, (ks - 1) * st, ks * st)
-    hi = np.minimum(ks + 1, n_valid[runs] - 1) * st
-    times = dense.roots(runs, lo, hi, which, touching)
-    keep = np.isfinite(times)
-    located = np.nonzero(keep)[0]
-    if located.size:
-        at = dense.describe(runs[located], times[located])["values"][np.arange(located.size), which[located]]
-        keep[located[touching[located] & (np.abs(at) > options.singular_tol)]] = False
-    runs, times, which, touching = runs[keep], times[keep], which[keep], touching[keep]
-
-    # Dual self-motion: re-located at the simple zero of joint_share, as find_events does.
-    dk = np.nonzero(which == 0)[0]
-    if dk.size:
-        r, centre = runs[dk], times[dk]
-        near = dense.roots(
-            r,
-            np.maximum(0.0, centre - step[r]),
-            np.minimum(t_last[r], centre + step[r]),
-            np.full(dk.size, 2),
-            np.ones(dk.size, bool),
-        )
-        ok = np.isfinite(near)
-        if ok.any():
-            share = dense.describe(r[ok], near[ok])["values"][:, 2]
-            moved = dk[ok][share <= options.zero_tol**2]
-            times[moved] = near[ok][share <= options.zero_tol**2]
-
-    # Sort and merge per run (few events: a plain loop over events, not over samples).
-    order = np.lexsort((times, runs))
-    window = max(1e3 * options.time_tol, 1e-9)
-    merged: list[list[list]] = [[] for _ in range(b)]
-    sources = np.where(which == 0, "dk", "ik")
-    contacts = np.where(touching, "touching", "crossing")
-    for i in order:
-        events = merged[runs[i]]
-        time, source, contact = float(times[i]), str(sources[i]), str(contacts[i])
-        if events and abs(time - events[-1][0]) <= window:
-            prev_time, prev_source, prev_contact = events[-1]
-            if prev_source != source:
-                keep_time = time if source == "ik" else prev_time
-                events[-1] = [keep_time, "dk+ik", prev_contact if prev_contact == contact else "crossing"]
-            continue
-        events.append([time, source, contact])
-    for r in np.nonzero(status == Status.STATIONARY_POINT)[0]:
-        merged[r].append([float(t_last[r]), "stationary", "approach"])
-
-    flat_runs = np.array([r for r in range(b) for _ in merged[r]], dtype=int)
-    flat = [e for r in range(b) for e in merged[r]]
-    out: list[list[dict]] = [[] for _ in range(b)]
-    if not flat:
-        return out
-    described = dense.describe(flat_runs, [e[0] for e in flat])
-    nu, values = described["normalized"], described["values"]
-    src = np.array([e[1] for e in flat])
-    zero = np.abs(nu) <= options.zero_tol
-    dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | np.isin(src, ("dk", "dk+ik"))
-    ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | np.isin(src, ("ik", "dk+ik"))
-    kind = np.where(
-        np.all(zero, axis=1),
-        EventKind.STATIONARY_POINT.value,
-        np.where(
-            ik_singular & dk_singular,
-            EventKind.IK_DK_SIMULTANEOUS.value,
-            np.where(
-                ik_singular,
-                EventKind.TRIVIAL_SELF_MOTION.value,
-                np.where(np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION.value, EventKind.DK_MASKED.value),
-            ),
-        ),
-    )
-    verdicts = _verdicts(dense, params, flat_runs, flat, described) if params is not None else {}
-    for i, (r, e) in enumerate(zip(flat_runs, flat)):
-        event = {"t": e[0], "kind": str(kind[i]), "source": e[1], "contact": e[2]}
+    dense = _Dense(models, q, n_valid, step, structure.correction_iterations, structure.event_options.time_tol)
+    t = np.arange(measures.shape[1])[None, :] * step[:, None]
+    found = locate_events(dense, t, measures[:, :, :2], n_valid, status == Status.STATIONARY_POINT, structure.event_options)
+    verdicts = _verdicts(dense, params, found) if params is not None else {}
+    out: list[list[dict]] = [[] for _ in range(q.shape[0])]
+    for i, r in enumerate(found.runs):
+        event = {"t": float(found.t[i]), "kind": found.kind[i].value, "source": found.source[i].value}
+        event["contact"] = found.contact[i].value
         event.update(verdicts.get(i, {}))
         out[r].append(event)
-    for events in out:
-        events.sort(key=lambda e: e["t"])
     return out
 
 
@@ -355,17 +247,18 @@ def _expansion_terms(mech, params, path, law, q):
     return jax.vmap(one)(mech, params, path, law, q)
 
 
-def _verdicts(dense: _Dense, params, flat_runs, flat, described) -> dict[int, dict]:
+def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
     """Torque verdicts of the DK events, by the single run's rule (``singular_limit``)."""
-    dk = np.asarray([i for i, e in enumerate(flat) if e[1] in ("dk", "dk+ik")], dtype=int)
+    dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
     out: dict[int, dict] = {}
     for start, used, pad in _blocks(len(dk)):
         idx = np.concatenate([dk[start : start + used], np.full(pad, dk[start + used - 1])])
-        runs = flat_runs[idx]
+        runs = found.runs[idx]
         mech, path, law = jax.tree_util.tree_map(lambda leaf, runs=runs: leaf[runs], dense.models)
         p = jax.tree_util.tree_map(lambda leaf, runs=runs: leaf[runs], params)
-        offsets, d_x_f, rhs, d_theta_f = (np.asarray(v) for v in _expansion_terms(mech, p, path, law, described["q"][idx]))
+        terms = _expansion_terms(mech, p, path, law, found.described["q"][idx])
+        offsets, d_x_f, rhs, d_theta_f = (np.asarray(v) for v in terms)
         for j in range(used):
             i = int(idx[j])
-            out[i] = singular_limit(flat[i][0], offsets[j], d_x_f[j], rhs[j], d_theta_f[j]).to_dict()
+            out[i] = singular_limit(found.t[i], offsets[j], d_x_f[j], rhs[j], d_theta_f[j]).to_dict()
     return out

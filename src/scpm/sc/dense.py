@@ -1,0 +1,194 @@
+"""Dense output of an SC trajectory: the state between samples, and the event measures there.
+
+q(t) between samples is one RK4 step of the SC flow from the nearest sample, projected
+onto h(q) = 0 with the run's correction iterations: the same map the integrator applies,
+so the dense output agrees with the samples at the sample times. ``locate_one`` bisects
+for a sign change of an event measure (or of its time derivative, for a touching) on
+it, compiled and batched over all queries; the single-run :class:`DenseOutput` and the
+batch path of :mod:`scpm.studies.batch` both call it.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from scpm._arrays import device_array
+from scpm._cache import cached_jit
+from scpm.mechanisms.base import Mechanism
+from scpm.paths import Path
+from scpm.sc.integrator import project_to_closure, rk4_step, velocity
+from scpm.sc.nullspace import augmented_jacobian, dk_measure, null_vector_from_jacobian, output_jacobian, row_scale
+
+
+def event_measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
+    """[dk_measure, ik_measure, joint_share] at q; each dimensionless.
+
+    joint_share = |v_1..n|^2 / (|v_1..n|^2 + |g'|^2 v0^2) in [0, 1] vanishes exactly where
+    the active joints stand still while the output moves (dual self-motion).
+    """
+    d_q_h = augmented_jacobian(mech, path, q)
+    null = null_vector_from_jacobian(d_q_h)
+    tiny = jnp.finfo(q.dtype).tiny
+    x = path.point(q[0])
+    joints = jnp.sum(null[1:] ** 2)
+    output = jnp.sum(path.tangent(q[0]) ** 2) * null[0] ** 2
+    return jnp.stack(
+        [
+            dk_measure(output_jacobian(mech, x, q[1:])),
+            null[0] / jnp.maximum(row_scale(d_q_h), tiny),
+            joints / jnp.maximum(joints + output, tiny),
+        ]
+    )
+
+
+def _state_at(mech, path, law, samples, t0, step, time, correction_iterations):
+    """Dense output: q(time) by one RK4 step from the nearest sample, projected onto h = 0."""
+    k = jnp.clip(jnp.round((time - t0) / step).astype(int), 0, samples.shape[0] - 1)
+    q = rk4_step(mech, path, law, samples[k], time - (t0 + k * step))
+    if correction_iterations:
+        q = project_to_closure(mech, path, q, correction_iterations)
+    return q
+
+
+def _describe_one(mech, path, law, samples, t0, step, time, correction_iterations):
+    q = _state_at(mech, path, law, samples, t0, step, time, correction_iterations)
+    dq = velocity(mech, path, law, q)
+    values, rates = jax.jvp(partial(event_measures, mech, path), (q,), (dq,))
+    d_q_h = augmented_jacobian(mech, path, q)
+    null = null_vector_from_jacobian(d_q_h)
+    normalized = null / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
+    return {
+        "q": q,
+        "dq": dq,
+        "x": path.point(q[0]),
+        "dx": path.tangent(q[0]) * dq[0],
+        "values": values,
+        "rates": rates,
+        "null": null,
+        "normalized": normalized,
+    }
+
+
+def locate_one(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
+    """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
+
+    One loop evaluates the dense output once per pass: pass 0 at lo, passes
+    1..iterations at the bracket's midpoint, the last pass at the final midpoint, whose
+    description is returned. With ``iterations = 0`` and lo = hi it only describes the
+    state at lo. The heavy description is thus traced once per process.
+    """
+    # jit-wrapped so that eval_shape and the loop body share one trace of the description
+    describe = jax.jit(partial(_describe_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations))
+
+    def body(k, carry):
+        lo, hi, f_lo, _ = carry
+        mid = 0.5 * (lo + hi)
+        d = describe(jnp.where(k == 0, lo, mid))
+        f = jnp.where(derivative, d["rates"][which], d["values"][which])
+        bisecting = (k > 0) & (k <= iterations)
+        same = jnp.sign(f) == jnp.sign(f_lo)
+        lo = jnp.where(bisecting & same, mid, lo)
+        hi = jnp.where(bisecting & ~same, mid, hi)
+        f_lo = jnp.where(k == 0, f, jnp.where(bisecting & same, f, f_lo))
+        return lo, hi, f_lo, d
+
+    blank = jax.tree_util.tree_map(jnp.zeros_like, jax.eval_shape(describe, lo))
+    lo, hi, _, described = jax.lax.fori_loop(0, iterations + 2, body, (lo, hi, jnp.zeros_like(lo), blank))
+    return 0.5 * (lo + hi), described
+
+
+@cached_jit(static_argnames=("correction_iterations",))
+def _locate(mech, path, law, samples, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
+    one = partial(locate_one, mech, path, law, samples, t0, step, correction_iterations=correction_iterations)
+    return jax.vmap(one, in_axes=(0, 0, 0, 0, None))(lo, hi, which, derivative, iterations)
+
+
+class DenseOutput:
+    """q(t) of a sampled SC trajectory at any time in its window, compiled once per model.
+
+    ``result.sol`` of :func:`scpm.simulate` is one; as scipy's ``OdeSolution``, calling it
+    gives the state: ``result.sol(t)`` has shape (n+1,) for a scalar t and (len(t), n+1)
+    for an array. :meth:`describe` gives the state with its rates, event measures and null
+    vectors; :meth:`roots` locates sign changes of the measures.
+
+    Parameters
+    ----------
+    mech, path, law
+        The model the trajectory was simulated with.
+    t : ndarray, shape (N,)
+        Uniformly spaced sample times [s].
+    q : ndarray, shape (N, n+1)
+        Samples of [s, theta_a].
+    correction_iterations : int
+        Closure projections after the RK4 step, as in the simulation.
+    time_tol : float
+        Bisection tolerance of :meth:`roots` [s].
+    """
+
+    def __init__(self, mech, path, law, t, q, correction_iterations: int = 1, time_tol: float = 1e-12):
+        t = np.asarray(t, dtype=float)
+        self.t_span = (float(t[0]), float(t[-1]))
+        step = float(t[1] - t[0])
+        self.args = (mech, path, law, device_array(q), device_array(float(t[0])), device_array(step))
+        self.correction_iterations = correction_iterations
+        # Brackets are at most two steps wide; a fixed count compiles once per step size.
+        self.iterations = int(np.ceil(np.log2(2.0 * step / time_tol))) + 1
+
+    def __call__(self, t) -> np.ndarray:
+        """q at time(s) t [s]: shape (n+1,) for a scalar, (len(t), n+1) for an array."""
+        times = np.asarray(t, dtype=float)
+        q = self.describe(np.atleast_1d(times))["q"]
+        return q[0] if times.ndim == 0 else q
+
+    _CHUNK = 64  # one batch shape, so each compiled function is traced and compiled once
+
+    def _chunked(self, func, *columns: np.ndarray) -> list:
+        size = len(columns[0])
+        outputs = []
+        for start in range(0, size, self._CHUNK):
+            part = [c[start : start + self._CHUNK] for c in columns]
+            pad = self._CHUNK - len(part[0])
+            part = [np.concatenate([c, np.repeat(c[-1:], pad, axis=0)]) for c in part]
+            outputs.append((func(*(device_array(c) for c in part)), len(part[0]) - pad))
+        return outputs
+
+    def _run(self, lo, hi, which, derivative, iterations: int):
+        chunks = self._chunked(
+            lambda *cols: _locate(*self.args, *cols, device_array(iterations), correction_iterations=self.correction_iterations),
+            np.asarray(lo, dtype=float),
+            np.asarray(hi, dtype=float),
+            np.asarray(which, dtype=int),
+            np.asarray(derivative, dtype=bool),
+        )
+        times = np.concatenate([np.asarray(out[0])[:used] for out, used in chunks])
+        described = {k: np.concatenate([np.asarray(out[1][k])[:used] for out, used in chunks]) for k in chunks[0][0][1]}
+        return times, described
+
+    def describe(self, times) -> dict[str, np.ndarray]:
+        """The dense output at each time, arrays of leading size len(times).
+
+        ``q``, ``dq`` (n+1,); ``x``, ``dx`` (n,); ``values`` and ``rates`` of the event
+        measures [dk_measure, ik_measure, joint_share] (3,) and their time derivatives
+        [1/s]; ``null`` = n(q) and ``normalized`` = n(q) / prod |rows of D_q h| (n+1,).
+        """
+        times = np.asarray(times, dtype=float)
+        zeros = np.zeros(len(times), dtype=int)
+        return self._run(times, times, zeros, zeros.astype(bool), 0)[1]
+
+    def roots(self, lo, hi, which, derivative) -> np.ndarray:
+        """Bisection for sign changes of measure ``which`` (or its rate) in [lo, hi]; NaN where none."""
+        lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+        if lo.size == 0:
+            return lo
+        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+        ends = self.describe(np.concatenate([lo, hi]))
+        rows = np.arange(2 * lo.size)
+        both = np.concatenate([which, which])
+        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][rows, both], ends["values"][rows, both])
+        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
+        found, _ = self._run(lo, hi, which, derivative, self.iterations)
+        return np.where(bracketed, found, np.nan)
