@@ -19,7 +19,9 @@ import os
 import pickle
 import platform
 import re
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, Protocol, cast
 
 import jax
 import numpy as np
@@ -59,6 +61,14 @@ def _environment_digest() -> str:
     for file in sorted(Path(__file__).parent.rglob("*.py")):
         digest.update(file.read_bytes())
     return digest.hexdigest()
+
+
+class _CachedJit(Protocol):
+    """What :func:`cached_jit` returns: the function, with the plain jitted one's ``lower``."""
+
+    lower: Callable[..., Any]
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any: ...
 
 
 def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_options: dict | None = None):
@@ -101,7 +111,7 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
             before = _map_count()
             _loaded[key] = _load_or_compile(key, traced, treedef, leaves, static, compiler_options)
             _maps[key] = max(_map_count() - before, 0)
-            _drop_least_recent()
+            _drop_least_recent(_folder)
         compiled = _loaded[key]
         if compiled is None:
             return jitted(*args, **kwargs)
@@ -113,9 +123,10 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
             (_folder / "programs" / f"{key}.bin").unlink(missing_ok=True)
             return jitted(*args, **kwargs)
 
-    call.lower = jitted.lower
+    cached = cast(_CachedJit, call)
+    cached.lower = jitted.lower
     call.__wrapped__ = fn
-    return call
+    return cached
 
 
 def _map_count() -> int:
@@ -127,15 +138,15 @@ def _map_count() -> int:
         return 0
 
 
-def _drop_least_recent() -> None:
+def _drop_least_recent(folder: Path) -> None:
     """Drop loaded programs, least recently used first, until they hold at most
-    ``MAP_BUDGET`` maps; only stored ones (a reload is a file read, not a compilation),
-    never the newest."""
+    ``MAP_BUDGET`` maps; only stored ones (under ``folder``: a reload is a file read, not
+    a compilation), never the newest."""
     held = sum(_maps.get(key, 0) for key in _loaded)
     for key in list(_loaded)[:-1]:
         if held <= MAP_BUDGET:
             break
-        if _loaded[key] is not None and (_folder / "programs" / f"{key}.bin").exists():
+        if _loaded[key] is not None and (folder / "programs" / f"{key}.bin").exists():
             del _loaded[key]
             held -= _maps.pop(key, 0)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 from functools import partial
+from typing import cast
 
 import jax
 import jax.numpy as jnp
@@ -42,7 +43,7 @@ def _energy(mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, 
     (xi, phis), (dxi, dphis) = _split(mech, z), _split(mech, dz)
     parts = [chain_energy(mech, params, i, phis[i], dphis[i]) for i in range(mech.n)]
     parts.append(output_energy_in_chart(mech, params, x_ref, xi, dxi))
-    return sum(p[0] for p in parts), sum(p[1] for p in parts)
+    return cast(Array, sum(p[0] for p in parts)), cast(Array, sum(p[1] for p in parts))  # parts is never empty
 
 
 def closures(mech: Mechanism, x_ref: Array, z: Array) -> Array:

@@ -12,6 +12,8 @@ Christoffel symbol is typed by hand.
 
 from __future__ import annotations
 
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 from jax import Array
@@ -60,9 +62,9 @@ def chain_energy(mech: Mechanism, params: DynamicParameters, i: int, phi: Array,
         kinetic, potential = kinetic + t, potential + v
     if params.distribute_output:
         share = 1.0 / mech.n
-        frame = lambda u: mech.output_frame(mech.sub_chain_output(i, u))  # noqa: E731
+        output_frame = lambda u: mech.output_frame(mech.sub_chain_output(i, u))  # noqa: E731
         out = params.output
-        t, v = _body_energy(frame, phi, dphi, share * out.mass, out.offset, share * out.inertia, params.gravity)
+        t, v = _body_energy(output_frame, phi, dphi, share * out.mass, out.offset, share * out.inertia, params.gravity)
         kinetic, potential = kinetic + t, potential + v
     return kinetic, potential
 
@@ -149,7 +151,7 @@ def _newton_euler(rotations, jac, rotation_rates, accelerations, masses, inertia
     """
     jac_com, jac_rot = jac
     acc_com, acc_rot = accelerations
-    total = 0.0
+    total: float | Array = 0.0
     for b, (mass, inertia) in enumerate(zip(masses, inertias)):
         # Elementwise products and sums: a dot_general this small costs more in a compiled loop.
         total = total + jnp.sum(jac_com[b] * (mass * (acc_com[b] - gravity))[:, None], axis=0)
@@ -161,7 +163,7 @@ def _newton_euler(rotations, jac, rotation_rates, accelerations, masses, inertia
         omega_rate = _vee(dr.T @ dr + r.T @ acc_rot[b])
         jac_omega = _vee(jnp.einsum("ji,jlk->ilk", r, jac_rot[b]))  # (3, k)
         total = total + jac_omega.T @ (inertia @ omega_rate + jnp.cross(omega, inertia @ omega))
-    return total
+    return cast(Array, total)  # an Array: every sub-chain has at least one body
 
 
 def _vee(skew: Array) -> Array:

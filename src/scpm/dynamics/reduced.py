@@ -27,6 +27,8 @@ above ``ILL_CONDITIONED`` are flagged. All solves are unrolled arithmetic
 
 from __future__ import annotations
 
+from typing import cast
+
 import jax.numpy as jnp
 from jax import Array
 
@@ -86,19 +88,19 @@ def reduced_dynamics(
 def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) -> dict[str, Array]:
     """``reduced_dynamics`` with each sub-chain's ``closure_partition`` given (list of n dicts)."""
     n = mech.n
-    d_a, d_p, w_p, j_aa, rows = [], [], [], [], []
+    d_a_rows, d_p, w_p, j_aa_rows, rows = [], [], [], [], []
     h = jnp.zeros(n, dtype=x.dtype)
     for i in range(n):
         d_i = chain_generalized_forces(mech, params, i, phi[i], dphi[i], ddphi[i])  # (15), Newton-Euler by autodiff
         blocks = partition[i]
         w_pi = solve_small(blocks["J_pp"].T, d_i[1:])  # (17)
-        d_a.append(d_i[0] - blocks["j_ap"] @ w_pi)  # (19)
+        d_a_rows.append(d_i[0] - blocks["j_ap"] @ w_pi)  # (19)
         d_p.append(d_i[1:])
         w_p.append(w_pi)
-        j_aa.append(blocks["j_aa"])
+        j_aa_rows.append(blocks["j_aa"])
         rows.append(blocks["j_xa"])
         h = h + blocks["J_xp"].T @ w_pi
-    d_a, j_aa, d_x_f = jnp.stack(d_a), jnp.stack(j_aa), jnp.stack(rows)
+    d_a, j_aa, d_x_f = jnp.stack(d_a_rows), jnp.stack(j_aa_rows), jnp.stack(rows)
     # The output's generalized forces in the chart at x, where D_x f is taken (Mechanism.retract).
     chart = jnp.zeros(n, dtype=x.dtype)
     d_x = generalized_forces(lambda u, du: output_energy_in_chart(mech, params, x, u, du), chart, dx, ddx)
@@ -147,7 +149,7 @@ def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) 
 def mechanical_energy(mech: Mechanism, params: DynamicParameters, x, dx, phi, dphi) -> Array:
     """T + V of the whole mechanism [J]."""
     total = sum(sum(chain_energy(mech, params, i, phi[i], dphi[i])) for i in range(mech.n))
-    return total + sum(output_energy(mech, params, x, dx))
+    return cast(Array, total + sum(output_energy(mech, params, x, dx)))  # n >= 1 sub-chains: an Array
 
 
 __all__ = ["ILL_CONDITIONED", "RCOND", "mechanical_energy", "reduced_dynamics"]

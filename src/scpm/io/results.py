@@ -90,7 +90,7 @@ def format_events(result: SimulationResult) -> str:
     lines = [header.rstrip()]
     for e in result.events:
         x = "(" + ", ".join(f"{v:+.6f}" for v in e.x) + ")"
-        verdict = e.torque_verdict.value if e.dynamics else ""
+        verdict = e.dynamics.verdict.value if e.dynamics is not None else ""
         lines.append(f"{e.t:12.6f}  {e.kind.value:<20}  {e.contact.value:<9}  {e.s:+10.6f}  {x:<24}  {verdict}".rstrip())
     if not result.events:
         lines.append("(no singularity events)")

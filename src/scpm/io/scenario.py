@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import tomllib
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path as FilePath
 from typing import Any
@@ -126,7 +127,7 @@ def dynamics_from_table(table, mechanism: Mechanism) -> tuple[DynamicParameters 
     derivatives = table.get("derivatives", "exact")
     if derivatives not in ("exact", "numerical"):
         raise ScenarioError(f"dynamics.derivatives: unknown method {derivatives!r} (known: exact, numerical)")
-    kwargs = {}
+    kwargs: dict[str, bool | float | list[float]] = {}
     for key, value in table.items():
         if key == "derivatives":
             continue
@@ -151,7 +152,7 @@ def _limits(table, n: int) -> tuple[np.ndarray | None, np.ndarray | None]:
     if not isinstance(table, dict):
         raise ScenarioError("limits: must be a table")
     no_unknown_keys("limits", table, {"torque", "joint_speed"})
-    out = []
+    out: list[np.ndarray | None] = []
     for key in ("torque", "joint_speed"):
         if key not in table:
             out.append(None)
@@ -175,7 +176,7 @@ def _plan(table) -> dict | None:
     return {key: positive(f"plan.{key}", value) for key, value in table.items()}
 
 
-def build_section(section: str, table: dict, registry: dict[str, type]):
+def build_section(section: str, table: dict, registry: Mapping[str, type[Any]]):
     kind = require(table, section, "kind")
     if kind not in registry:
         raise ScenarioError(f"{section}.kind: unknown kind {kind!r} (known: {', '.join(sorted(registry))})")

@@ -107,8 +107,12 @@ class Mechanism(abc.ABC):
         """Passive joint coordinates theta_p from the geometry; shape (n_p,), rad."""
 
     @abc.abstractmethod
-    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
-        """Points to draw the mechanism: a list of polylines, each shape (points, dim) in m."""
+    def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
+        """Points to draw the mechanism: a list of polylines, each shape (points, dim) in m.
+
+        For drawing, outside compiled code: x and theta_a may be NumPy arrays, and the
+        polylines are NumPy arrays.
+        """
 
     # -- sub-chains, for the dynamics (section 4) ------------------------------------
     @abc.abstractmethod

@@ -49,6 +49,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
@@ -267,7 +268,7 @@ class Delta(ArmRodLegs, Mechanism):
             arm_masses, arm_inertias, rod_masses, rod_inertias, platform_mass, None, gravity, distribute_output
         )
 
-    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
+    def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
         """Base and platform triangles, and per leg the arm A_i B_i and the parallelogram's two rods; (points, 3) [m]."""
         # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
         angle, r_b, r_p = (np.asarray(v) for v in (self.angle, self.base_radius, self.platform_radius))

@@ -17,6 +17,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
@@ -227,10 +228,9 @@ class FiveBar(Mechanism):
             link=(0, 0, 1),
         )
         output = OutputBody(mass=device_array(out), offset=device_array(np.zeros(2)), inertia=device_array(0.0))
-        g = device_array(g)
-        return DynamicParameters(chains=chains, output=output, gravity=g, distribute_output=distribute_output)
+        return DynamicParameters(chains=chains, output=output, gravity=device_array(g), distribute_output=distribute_output)
 
-    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
+    def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
         # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
         a, l = np.asarray(self.a), np.asarray(self.l)
         theta_a, x = np.asarray(theta_a), np.asarray(x)

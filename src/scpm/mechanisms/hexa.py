@@ -58,6 +58,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
@@ -72,7 +73,9 @@ REFERENCE_HEIGHT = -0.45
 """z of the reference pose (p = (0, 0, z), R = I) that zeroes the spherical joints [m]."""
 
 
-def hexa_layout(pair_radius, motor_spacing, platform_radius, platform_spacing):
+def hexa_layout(
+    pair_radius: float, motor_spacing: float, platform_radius: float, platform_spacing: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """HEXA's joint layout: base joints A (6, 3), actuator axes u (6, 3), arm directions w (6, 3), platform joints c (6, 3).
 
     Base pair j (j = 0, 1, 2) sits on the side of a triangle at polar angle
@@ -349,7 +352,7 @@ class Hexa(ArmRodLegs, Mechanism):
             arm_masses, arm_inertias, rod_masses, rod_inertias, platform_mass, platform_inertia, gravity, distribute_output
         )
 
-    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
+    def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
         """Base and platform hexagons and the six legs A_i B_i P_i; each (points, 3) [m]."""
         # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
         base, plate, outward, axis = (np.asarray(v) for v in (self.base, self.plate, self.outward, self.axis))

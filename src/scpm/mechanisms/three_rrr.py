@@ -45,6 +45,7 @@ from typing import ClassVar
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
@@ -312,7 +313,7 @@ class ThreeRRR(Mechanism):
         output = OutputBody(mass=device_array(plate_m), offset=device_array(np.zeros(2)), inertia=device_array(plate_i))
         return DynamicParameters(chains=chains, output=output, gravity=device_array(g), distribute_output=distribute_output)
 
-    def link_polylines(self, x: Array, theta_a: Array) -> list[Array]:
+    def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
         # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
         base, plate, l = np.asarray(self.base), np.asarray(self.plate), np.asarray(self.l)
         x, theta_a = np.asarray(x, dtype=float), np.asarray(theta_a, dtype=float)

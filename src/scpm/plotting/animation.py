@@ -357,7 +357,7 @@ def _limits(points: np.ndarray, pad: float = 0.08) -> tuple[np.ndarray, np.ndarr
 
 def _event_caption(event) -> str:
     """One line: kind, instant and (for an analysed DK event) the torque verdict."""
-    verdict = event.torque_verdict.value if event.dynamics else ""
+    verdict = event.dynamics.verdict.value if event.dynamics is not None else ""
     text = f"{event.kind.value.replace('_', ' ')} at t = {event.t:.3f} s"
     return text + (f", {verdict.replace('_', ' ')}" if verdict else "")
 

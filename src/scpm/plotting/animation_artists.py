@@ -8,7 +8,7 @@ background); the moving artists are created ``animated`` and updated in place wi
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -17,6 +17,9 @@ from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 
 from scpm.plotting.figures import KIND_COLORS
+
+if TYPE_CHECKING:  # type only: matplotlib imports mplot3d itself for a 3-D projection
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
 
 LINK_COLOR = "tab:blue"
 GROUND_COLOR = "0.25"
@@ -152,17 +155,17 @@ def _figure(dim: int, lo: np.ndarray, hi: np.ndarray, dpi: float):
     width = 6.4  # [in]
     if dim == 3:
         fig = plt.figure(figsize=(width, 6.0), dpi=dpi)
-        ax = fig.add_axes((0.04, 0.12, 0.92, 0.78), projection="3d")
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(hi - lo))
-        for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        ax3d = cast("Axes3D", fig.add_axes((0.04, 0.12, 0.92, 0.78), projection="3d"))
+        ax3d.set_xlim(lo[0], hi[0])
+        ax3d.set_ylim(lo[1], hi[1])
+        ax3d.set_zlim(lo[2], hi[2])
+        ax3d.set_box_aspect(tuple(hi - lo))
+        for axis in (ax3d.xaxis, ax3d.yaxis, ax3d.zaxis):
             axis.set_major_locator(MaxNLocator(4))  # a short side of the box has room for few labels
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        ax.set_zlabel("z [m]")
-        return fig, ax
+        ax3d.set_xlabel("x [m]")
+        ax3d.set_ylabel("y [m]")
+        ax3d.set_zlabel("z [m]")
+        return fig, ax3d
     left, right, bottom, top = 0.8, 0.25, 0.95, 0.7  # [in] margins around the axes
     box_w = width - left - right
     span = hi - lo

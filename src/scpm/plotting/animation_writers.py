@@ -94,7 +94,8 @@ class Mp4Sink:
     """Frames to an H.264 MP4 through ffmpeg, read from the figure's canvas."""
 
     def __init__(self, file: FilePath, fps: float, fig, dpi: float):
-        self.writer = _CanvasFFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])
+        # matplotlib's stub says int; ffmpeg's -r takes the fractional rate plan_frames may give.
+        self.writer = _CanvasFFMpegWriter(fps=fps, codec="h264", extra_args=["-pix_fmt", "yuv420p"])  # type: ignore[arg-type]
         self.writer.setup(fig, file, dpi=dpi)
 
     def add(self, rgba: np.ndarray) -> None:

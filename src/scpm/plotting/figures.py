@@ -56,7 +56,7 @@ def draw_snapshot(ax, mechanism: Mechanism, event, trace: np.ndarray) -> None:
         ax.plot(line[:, 0], line[:, 1], "-o", color="tab:blue", ms=3, lw=1.5)
     ax.plot(event.x[0], event.x[1], "o", color=KIND_COLORS[event.kind.value], ms=6)
     ax.set_aspect("equal")
-    verdict = event.torque_verdict.value.replace("torque_", "torque ") if event.dynamics else ""
+    verdict = event.dynamics.verdict.value.replace("torque_", "torque ") if event.dynamics is not None else ""
     caption = f"{event.kind.value.replace('_', ' ')}\nt = {event.t:.3f} s" + (f"\n{verdict}" if verdict else "")
     ax.set_title(caption, fontsize=8, color=KIND_COLORS[event.kind.value])
     ax.tick_params(labelsize=6)
@@ -83,8 +83,8 @@ _ROW_INCHES = 1.25  # height of a unit row of the time series [in]
 
 def _snapshot_height(mechanism: Mechanism, snapshots: list, trace: np.ndarray, panel_width: float) -> float:
     """Height [in] of a snapshot panel ``panel_width`` inches wide showing the mechanism and trace to scale."""
-    points = [trace[:, :2]] + [np.asarray(line)[:, :2] for e in snapshots for line in mechanism.link_polylines(e.x, e.theta_a)]
-    points = np.concatenate(points)
+    lines = [np.asarray(line)[:, :2] for e in snapshots for line in mechanism.link_polylines(e.x, e.theta_a)]
+    points = np.concatenate([trace[:, :2], *lines])
     span = np.ptp(points, axis=0) + 1e-9
     return float(np.clip(panel_width * span[1] / span[0], 0.7, 2.6)) if snapshots else 0.7
 
@@ -108,7 +108,7 @@ def trajectory_figure(
     # Fixed margins: constrained layout would double the drawing time of this figure.
     ratios = [1, 1, 1.2] + ([1.2] if has_torque else []) + [0.15]
     ratios.append(_snapshot_height(mechanism, snapshots, result["x"], width * 0.91 / (n_snap + 0.3 * (n_snap - 1))) / _ROW_INCHES)
-    height = _ROW_INCHES * (sum(ratios) + 0.45 * (rows - 1) * np.mean(ratios)) / 0.91 + 0.4
+    height = _ROW_INCHES * (sum(ratios) + 0.45 * (rows - 1) * float(np.mean(ratios))) / 0.91 + 0.4
     fig = plt.figure(figsize=(width, height))
     top, bottom = 1.0 - 0.45 / height, 0.04 * 11.5 / height
     grid = fig.add_gridspec(

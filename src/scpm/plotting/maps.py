@@ -68,7 +68,6 @@ def map_figure(
     fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols * min(max(span, 0.6), 1.6) + 1.2, 3.6 * rows + 0.8), squeeze=False)
     extent = (xs[0], xs[-1], ys[0], ys[-1])
     cmap = plt.get_cmap("viridis").with_extremes(bad="0.85")
-    image = None
     drawn_ik = False
     for j, mode in enumerate(modes):
         ax = axes[j // cols, j % cols]
@@ -124,7 +123,8 @@ def map_figure(
         kinds = sorted({e.kind.value for e in events or []})
         handles += [Line2D([], [], marker="o", ls="", color=KIND_COLORS[k], label=k.replace("_", " ")) for k in kinds]
     fig.subplots_adjust(left=0.08, right=0.86, bottom=0.16 if len(handles) > 4 else 0.12, top=0.9, wspace=0.35, hspace=0.4)
-    bar = fig.add_axes([0.89, 0.2, 0.02, 0.65])
+    bar = fig.add_axes((0.89, 0.2, 0.02, 0.65))
+    # image: the last panel's (there is at least one mode, and every panel's image spans COND_RANGE)
     fig.colorbar(image, cax=bar, extend="max").set_label("log10 cond(Dx f)", fontsize=8)
     bar.tick_params(labelsize=7)
     fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 3), fontsize=7, frameon=True)

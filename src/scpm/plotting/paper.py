@@ -129,10 +129,10 @@ def example_figure(run: ExampleRun, file: str | FilePath, *, dpi: int = 100) -> 
             ax.set_yticks(_symlog_ticks(linthresh, peak))
             ax.minorticks_off()
         ax.axvline(0.0, color=KIND_COLORS[zoom.event.kind.value], lw=0.8, alpha=0.6)
-        limit = zoom.event.dynamics.limit if zoom.event.dynamics else None
+        event_limit = zoom.event.dynamics.limit if zoom.event.dynamics is not None else None
         law = (
-            f"\n|tau| ~ {limit.blowup_coefficient:.2g} |t - t*|^-{limit.blowup_exponent}"
-            if limit is not None and limit.verdict == TorqueVerdict.INFEASIBLE
+            f"\n|tau| ~ {event_limit.blowup_coefficient:.2g} |t - t*|^-{event_limit.blowup_exponent}"
+            if event_limit is not None and event_limit.verdict == TorqueVerdict.INFEASIBLE
             else ""
         )
         ax.set_title(f"zoom at {zoom.event.kind.value.replace('_', ' ')}\nt = {zoom.event.t:.3f} s{law}", fontsize=8)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 DK_KINDS = ("dual_self_motion", "dk_masked", "ik_dk_simultaneous")
 """Event kinds at which det D_x f vanishes."""
@@ -51,7 +52,7 @@ def direction_reversals(values: np.ndarray) -> int:
     return int(np.count_nonzero(slope[1:] != slope[:-1]))
 
 
-def angle_distance(a: np.ndarray, b: np.ndarray) -> float:
+def angle_distance(a: ArrayLike, b: ArrayLike) -> float:
     """Largest difference between two sets of angles modulo 2 pi [rad]."""
     d = np.angle(np.exp(1j * (np.asarray(a, dtype=float) - np.asarray(b, dtype=float))))
     return float(np.max(np.abs(d)))

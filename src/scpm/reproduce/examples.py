@@ -24,7 +24,7 @@ from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.reduced import ILL_CONDITIONED
 from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.io.scenario import bundled_scenario, load_scenario
-from scpm.pipeline import Scenario, run_scenario
+from scpm.pipeline import Scenario, ScenarioError, run_scenario
 from scpm.reproduce.claims import DK_KINDS, Claim, angle_distance, direction_reversals, sign_changes
 from scpm.sc.events import Event
 from scpm.sc.integrator import SimulationResult, Status
@@ -165,12 +165,16 @@ def run_example(name: str, *, scenario: Scenario | None = None) -> ExampleRun:
     scenario = scenario or load_scenario(bundled_scenario(name))
     result = run_scenario(scenario)
     mech, params, path, law = scenario.mechanism, scenario.dynamics, scenario.path, scenario.law
+    if params is None:
+        raise ScenarioError(f"dynamics: example {name!r} needs the masses: add a [dynamics] table")
     numerical = trajectory_dynamics(mech, params, path, law, result.q, derivatives="numerical", t=result.t)
     dk = [e for e in result.events if e.kind.value in DK_KINDS]
     zooms = []
     if dk:
         offsets = ZOOM_STEP * np.arange(-round(ZOOM_HALF_WIDTH / ZOOM_STEP), round(ZOOM_HALF_WIDTH / ZOOM_STEP) + 1)
         grids = [np.clip(e.t + offsets, result.t[0], result.t[-1]) for e in dk]
+        if result.sol is None:  # never: run_scenario's results carry their dense output
+            raise RuntimeError("run_scenario gave a result without its dense output")
         states = result.sol(np.concatenate(grids))
         fine = trajectory_dynamics(mech, params, path, law, states)
         for j, (event, grid) in enumerate(zip(dk, grids)):
@@ -191,7 +195,7 @@ def _step_sweep(scenario: Scenario, result: SimulationResult) -> dict:
     sweep = {}
     for step in SWEEP_STEPS:
         run = result if step == scenario.step else run_scenario(dataclasses.replace(scenario, step=step))
-        sweep[step] = [(e.t, e.torque_verdict.value) for e in run.events if e.dynamics is not None]
+        sweep[step] = [(e.t, e.dynamics.verdict.value) for e in run.events if e.dynamics is not None]
     return sweep
 
 
@@ -221,7 +225,7 @@ def _reverses(run: ExampleRun, event: Event) -> bool:
 
 
 def _verdict(event: Event) -> str:
-    return event.torque_verdict.value if event.dynamics else "none"
+    return event.dynamics.verdict.value if event.dynamics is not None else "none"
 
 
 def _blowup(event: Event) -> str:
@@ -422,18 +426,21 @@ def _fig5_claims(run: ExampleRun) -> list[Claim]:
         zoom = run.zoom_of(aligned)
         peak = run.peak_near(aligned)
         edges = float(np.max(np.abs(zoom.tau[[0, -1]])))  # the torque ZOOM_HALF_WIDTH away
+        dynamics = aligned.dynamics  # None only for an event no DK test found (then the verdict is "none")
+        residual = "none" if dynamics is None else f"{dynamics.consistency_residual:.1e}"
+        cond_dk = "none" if dynamics is None else f"{dynamics.cond_dk:.1e}"
         _, reversals = _chattering(zoom)
         claims.append(
             Claim(
                 "aligned_consistent",
                 "There (20), and so the equation of motion, is well-conditioned: the torque graph is smooth "
                 "and the motion through this singularity is feasible.",
-                f"verdict {_verdict(aligned)}: t^T (d_x - h) = {aligned.dynamics.consistency_residual:.1e}, "
+                f"verdict {_verdict(aligned)}: t^T (d_x - h) = {residual}, "
                 f"torque {_blowup(aligned)}; on the fine grid (+-{ZOOM_HALF_WIDTH} s) max |tau| = "
                 f"{peak:.2f} N m against {edges:.2f} N m at the window's ends (no peak), {reversals} turning point(s).",
                 _verdict(aligned) == "torque_consistent" and peak <= 2.0 * edges and reversals <= 2,
                 "D_x f itself is singular there (cond(D_x f) = "
-                f"{aligned.dynamics.cond_dk:.1e}); what stays well-conditioned is the torque, because the "
+                f"{cond_dk}); what stays well-conditioned is the torque, because the "
                 "right-hand side of (20) is orthogonal to the kernel of D_x f.",
             )
         )

@@ -43,7 +43,7 @@ def report_text(run: ExampleRun, claims: list[Claim], figure: str | None) -> str
         "|---|---|---|---|",
     ]
     for event in result.events:
-        verdict = event.torque_verdict.value if event.dynamics else ""
+        verdict = event.dynamics.verdict.value if event.dynamics is not None else ""
         lines.append(f"| {event.t:.4f} | {event.kind.value} | ({', '.join(f'{v:+.4f}' for v in event.x)}) | {verdict} |")
     lines += _step_section(run)
     lines += [
@@ -77,12 +77,13 @@ def _step_section(run: ExampleRun) -> list[str]:
         "|---|---|" + "---|" * len(steps) + "---|",
     ]
     for event, found in rows:
-        limit = event.dynamics.limit
-        law = (
-            f"\\|tau\\| ~ {limit.blowup_coefficient:.3g} \\|t - t*\\|^-{limit.blowup_exponent}"
-            if limit.verdict == TorqueVerdict.INFEASIBLE
-            else f"bounded (det D_x f of order {limit.det_order})"
-        )
+        limit = event.dynamics.limit if event.dynamics is not None else None
+        if limit is None:  # a DK kind that no DK test found: no torque verdict
+            law = "none"
+        elif limit.verdict == TorqueVerdict.INFEASIBLE:
+            law = f"\\|tau\\| ~ {limit.blowup_coefficient:.3g} \\|t - t*\\|^-{limit.blowup_exponent}"
+        else:
+            law = f"bounded (det D_x f of order {limit.det_order})"
         cells = [v or "not found" for v in found]
         lines.append(f"| {event.t:.4f} | {event.kind.value} | " + " | ".join(cells) + f" | {law} |")
     return lines

@@ -108,7 +108,7 @@ def integrate(
     n_steps: int,
     correction_iterations: int = 1,
     stop_at_stationary: bool = True,
-    stationary_tol: Array = 1e-6,
+    stationary_tol: float | Array = 1e-6,
     unroll: int = 1,
 ) -> tuple[Array, Array, Array]:
     """Integrate n_steps RK4 steps from q0, compiled.

@@ -168,7 +168,7 @@ class _Dense:
             return np.zeros(0), None
         return np.concatenate(times), {k: np.concatenate([d[k] for d in described]) for k in described[0]}
 
-    def _run_block(self, runs, lo, hi, which, derivative, bisect: bool):
+    def _run_block(self, runs, lo, hi, which, derivative, *, bisect: bool):
         step = self.step[runs]
         centre = np.rint(lo / step).astype(int)
         rows = self.q.shape[1]
