@@ -3,10 +3,12 @@
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.delta import Delta
 from scpm.mechanisms.five_bar import FiveBar
+from scpm.mechanisms.gough_stewart import GoughStewart
 from scpm.mechanisms.hexa import Hexa
+from scpm.mechanisms.three_rpr import ThreeRPR
 from scpm.mechanisms.three_rrr import ThreeRRR
 
-MECHANISMS: dict[str, type[Mechanism]] = {cls.kind: cls for cls in (FiveBar, ThreeRRR, Delta, Hexa)}
+MECHANISMS: dict[str, type[Mechanism]] = {cls.kind: cls for cls in (FiveBar, ThreeRRR, Delta, Hexa, ThreeRPR, GoughStewart)}
 """Mechanism classes by their scenario-file ``kind``."""
 
-__all__ = ["MECHANISMS", "Delta", "FiveBar", "Hexa", "Mechanism", "ThreeRRR"]
+__all__ = ["MECHANISMS", "Delta", "FiveBar", "GoughStewart", "Hexa", "Mechanism", "ThreeRPR", "ThreeRRR"]
