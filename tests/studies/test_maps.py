@@ -11,6 +11,7 @@ from scpm import FiveBar, ThreeRRR
 from scpm.studies.maps import (
     singularity_map,
     touching_points,
+    trajectory_working_modes,
     working_modes,
     zero_crossings,
 )
@@ -52,6 +53,18 @@ def test_grid_values_match_single_states(five_bar_map, rng):
             assert smap["det_ik"][j, rows[k], cols[k]] == pytest.approx(np.prod(d_theta), rel=1e-6, abs=1e-8)
             assert smap["cond_dk"][j, rows[k], cols[k]] == pytest.approx(np.linalg.cond(d_x_f), rel=1e-6)
             assert np.allclose(smap["theta_a"][j, rows[k], cols[k]], theta)
+
+
+def test_trajectory_working_modes_give_back_the_ik_branch(five_bar_map, rng):
+    """The working mode of (x, IK(x, mode)) is that mode, away from the IK locus where branches meet."""
+    mech, xs, ys, smap = five_bar_map
+    for j, mode in enumerate(smap.working_modes):
+        rows, cols = np.nonzero(smap["reachable"][j] & (np.abs(smap["det_ik"][j]) > 1e-3))
+        pick = rng.choice(len(rows), 50, replace=False)
+        x = np.stack([xs[cols[pick]], ys[rows[pick]]], axis=1)
+        modes = trajectory_working_modes(mech, x, smap["theta_a"][j][rows[pick], cols[pick]])
+        assert modes.shape == (50, 2)
+        np.testing.assert_array_equal(modes, np.broadcast_to(mode, (50, 2)))
 
 
 def test_unreachable_is_nan_and_matches_reach_margin(five_bar_map):

@@ -27,18 +27,12 @@ def add_parser(commands) -> None:
     cmd.set_defaults(run=run)
 
 
-def _modes_along(mech, x, theta_a):
-    import jax
-
-    return jax.jit(jax.vmap(mech.working_mode))(x, theta_a)
-
-
 def run(args) -> int:
     import numpy as np
 
     from scpm.io.scenario import load_scenario
     from scpm.pipeline import ScenarioError, run_scenario
-    from scpm.studies.maps import reachable_extent, singularity_map
+    from scpm.studies.maps import reachable_extent, singularity_map, trajectory_working_modes
 
     scenario = load_scenario(args.scenario)
     mech = scenario.mechanism
@@ -93,7 +87,7 @@ def run(args) -> int:
         args.out / "map.png",
         trajectory=None if result is None else result["x"][:, :2],
         events=None if result is None else result.events,
-        trajectory_modes=None if result is None else np.asarray(_modes_along(mech, result["x"], result["theta_a"])),
+        trajectory_modes=None if result is None else trajectory_working_modes(mech, result["x"], result["theta_a"]),
         trajectory_times=None if result is None else result.t,
         title=f"{scenario.name}: {mech.kind} singularity map{where}",
     )

@@ -2,8 +2,9 @@
 
 Writes the planned trajectory in the format of ``scpm simulate`` (trajectory.npz,
 trajectory.csv, events.json), plan.json (the planner's findings and the
-forward-dynamics checks) and plan.png (natural against planned motion). When no
-feasible time law exists it says why on stderr, writes nothing and exits with 1.
+forward-dynamics checks of :func:`scpm.planner.verify_plan`) and plan.png (natural
+against planned motion). When no feasible time law exists it says why on stderr,
+writes nothing and exits with 1.
 """
 
 from __future__ import annotations
@@ -23,45 +24,24 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    import numpy as np
-
     from scpm._files import atomic_write
     from scpm.io.results import format_events, write_results
     from scpm.io.scenario import load_scenario
     from scpm.pipeline import plan_scenario
-    from scpm.planner.plan import summary_document
-    from scpm.planner.verify import forward_check, replay_check
+    from scpm.planner import summary_document, verify_plan
 
     scenario = load_scenario(args.scenario)
     result = plan_scenario(scenario)
-    if not result.feasible:
+    planned = result.planned
+    if not result.feasible or planned is None:
         print(f"scpm: plan: no feasible time law within the limits: {result.reason}", file=sys.stderr)
         return EXIT_FAILED
-    mech, params, path, law = scenario.mechanism, scenario.dynamics, scenario.path, result.law
-    planned = result.planned
-    # the independent check: every planned sample and the 1e-4 s grids around the crossings
-    checks = []
-    for fine in result.fine:
-        states = np.concatenate([planned.q, fine["q_planned"]])
-        torques = np.concatenate([planned["tau"], fine["tau_planned"]])
-        forward = forward_check(mech, params, path, law, states, torques)
-        replayed = replay_check(mech, params, path, law, planned, fine["crossing_planned"])
-        checks.append(
-            {
-                "t_crossing": fine["crossing_planned"],
-                "forward_max_relative_error": float(forward["error"].max()),
-                "constraint_rank_ratio_min": float(forward["constraint_rank_ratio"].min()),
-                "replay_max_joint_deviation": float(replayed["deviation"].max()),
-                "replay_max_output_deviation": float(replayed["output_deviation"].max()),
-                "replay_max_closure_residual": float(replayed["closure"].max()),
-                "replay_window": [float(replayed["t"][0]), float(replayed["t"][-1])],
-            }
-        )
+    checks = verify_plan(scenario.mechanism, scenario.dynamics, scenario.path, result)
     from scpm.plotting.planning import planning_figure
 
     files = write_results(planned, args.out)
     doc = summary_document(result, scenario)
-    doc["checks"] = checks
+    doc["checks"] = [check.to_dict() for check in checks]
     files["plan.json"] = args.out / "plan.json"
     atomic_write(files["plan.json"], lambda tmp: tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8"))
     files["plan.png"] = planning_figure(
@@ -72,9 +52,9 @@ def run(args) -> int:
     print(result.reason)
     for check in checks:
         print(
-            f"forward dynamics at t = {check['t_crossing']:.4f} s: accelerations reproduced to {check['forward_max_relative_error']:.1e} "
-            f"(relative); open-loop replay over {check['replay_window'][0]:.3f}-{check['replay_window'][1]:.3f} s stays within "
-            f"{check['replay_max_joint_deviation']:.1e} rad of the plan"
+            f"forward dynamics at t = {check.t_crossing:.4f} s: accelerations reproduced to {check.forward_max_relative_error:.1e} "
+            f"(relative); open-loop replay over {check.replay_window[0]:.3f}-{check.replay_window[1]:.3f} s stays within "
+            f"{check.replay_max_joint_deviation:.1e} rad of the plan"
         )
     print("wrote " + ", ".join(str(f) for f in files.values()))
     return EXIT_OK

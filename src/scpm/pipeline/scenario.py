@@ -10,7 +10,7 @@ from scpm.dynamics.analysis import with_dynamics
 from scpm.mechanisms import Mechanism
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
-from scpm.planner.plan import Limits, PlanOptions, PlanResult, plan_time_law
+from scpm.planner import Limits, PlanOptions, PlanResult, plan_time_law
 from scpm.sc.events import EventOptions
 from scpm.sc.integrator import SimulationResult
 from scpm.sc.simulate import simulate

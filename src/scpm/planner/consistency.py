@@ -18,7 +18,7 @@ bounded through a DK singularity iff
     t^T r = (u_sigma / 2) A + u B + C = 0,   A = t^T R1, B = t^T R2, C = t^T R0
 
 holds there (to the order of the zero of sigma_min). Over a window this is the linear
-ODE u_sigma = -2 (u B + C) / A, which ``scpm.planner.plan`` solves on the traced path
+ODE u_sigma = -2 (u B + C) / A, which ``scpm.planner.consistency_ode`` solves on the traced path
 as u = u* phi_h + phi_p (homogeneous and particular solutions), so that every crossing
 value u* is available without integrating again.
 

@@ -4,11 +4,13 @@
 coordinates (``scpm.dynamics.forward``), give back the planned accelerations at every
 state. (b) ``replay_check``: the forward dynamics integrated open loop with the planned
 torque schedule, from a planned state before a crossing to one after it, stays on the
-planned motion.
+planned motion. ``verify_plan`` runs both at every planned crossing of a
+:class:`~scpm.planner.results.PlanResult`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 
 import jax
@@ -20,6 +22,7 @@ from scpm._cache import cached_jit
 from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.forward import forward_dynamics_batch, replay
 from scpm.dynamics.kinematics import chain_state
+from scpm.planner.results import PlanResult
 from scpm.sc.events import DenseOutput
 
 
@@ -108,6 +111,75 @@ def replay_check(mech, params, path, law, result, t_crossing: float, *, half_wid
         "output_deviation": np.linalg.norm(_output_point(mech, x_replay) - _output_point(mech, x[::2]), axis=1),
         "closure": np.max(np.abs(closure), axis=1),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class CrossingCheck:
+    """Both independent checks at one planned crossing, as plain floats.
+
+    Attributes
+    ----------
+    t_crossing : float
+        The planned crossing [s].
+    forward_max_relative_error : float
+        Largest ``error`` of :func:`forward_check` over the planned samples and the
+        1e-4 s grid around this crossing (relative).
+    constraint_rank_ratio_min : float
+        Smallest sigma_min / sigma_max of the constraint Jacobian there.
+    replay_max_joint_deviation, replay_max_output_deviation, replay_max_closure_residual : float
+        Largest ``deviation`` [rad], ``output_deviation`` and ``closure`` of
+        :func:`replay_check` across the crossing.
+    replay_window : (float, float)
+        First and last time of the replay [s].
+    """
+
+    t_crossing: float
+    forward_max_relative_error: float
+    constraint_rank_ratio_min: float
+    replay_max_joint_deviation: float
+    replay_max_output_deviation: float
+    replay_max_closure_residual: float
+    replay_window: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        """The fields by name, in JSON types."""
+        return {**dataclasses.asdict(self), "replay_window": list(self.replay_window)}
+
+
+def verify_plan(mech, params, path, result: PlanResult) -> list[CrossingCheck]:
+    """Both independent checks of a feasible plan, one :class:`CrossingCheck` per planned crossing.
+
+    The forward check runs at every planned sample and on the crossing's 1e-4 s grid
+    (``result.fine``), the replay over +-0.05 s around the crossing.
+
+    Parameters
+    ----------
+    mech, params, path
+        The mechanism, dynamic parameters and output path the plan was made for.
+    result : PlanResult
+        A feasible plan (``result.planned`` and ``result.law`` set).
+    """
+    planned, law = result.planned, result.law
+    if planned is None or law is None:
+        raise ValueError(f"result: expected a feasible plan, got one that is not ({result.reason})")
+    checks = []
+    for fine in result.fine:
+        states = np.concatenate([planned.q, fine["q_planned"]])
+        torques = np.concatenate([planned["tau"], fine["tau_planned"]])
+        forward = forward_check(mech, params, path, law, states, torques)
+        replayed = replay_check(mech, params, path, law, planned, fine["crossing_planned"])
+        checks.append(
+            CrossingCheck(
+                t_crossing=fine["crossing_planned"],
+                forward_max_relative_error=float(forward["error"].max()),
+                constraint_rank_ratio_min=float(forward["constraint_rank_ratio"].min()),
+                replay_max_joint_deviation=float(replayed["deviation"].max()),
+                replay_max_output_deviation=float(replayed["output_deviation"].max()),
+                replay_max_closure_residual=float(replayed["closure"].max()),
+                replay_window=(float(replayed["t"][0]), float(replayed["t"][-1])),
+            )
+        )
+    return checks
 
 
 def _output_point(mech, x: np.ndarray) -> np.ndarray:

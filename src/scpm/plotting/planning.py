@@ -18,7 +18,7 @@ USER, PLANNED = "tab:red", "tab:blue"
 
 
 def planning_figure(result, torque_limits, file: str | FilePath, *, title: str = "") -> FilePath:
-    """Draw the overlay of ``result`` (a :class:`scpm.planner.plan.PlanResult`) into ``file`` (PNG)."""
+    """Draw the overlay of ``result`` (a :class:`scpm.planner.PlanResult`) into ``file`` (PNG)."""
     user, planned = result.user, result.planned
     limit = float(np.min(torque_limits))
     fig, axes = plt.subplots(

@@ -227,6 +227,29 @@ def singularity_map(
     return SingularityMap(axes=axes, free=free, fixed=fixed, working_modes=modes, arrays=arrays)
 
 
+@jax.jit
+def _modes_along(mech, x: Array, theta_a: Array) -> Array:
+    return jax.vmap(mech.working_mode)(x, theta_a)
+
+
+def trajectory_working_modes(mech: Mechanism, x, theta_a) -> np.ndarray:
+    """The working mode of every state of a trajectory (one compiled, vmapped program).
+
+    Parameters
+    ----------
+    x : array_like, shape (N, n)
+        Output poses along the trajectory (m, and rad for an orientation).
+    theta_a : array_like, shape (N, n)
+        Active joints there [rad].
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        ``mech.working_mode`` per state: the IK branch of each sub-chain, +1 or -1.
+    """
+    return np.asarray(_modes_along(mech, device_array(x), device_array(theta_a)))
+
+
 def default_extent(mech: Mechanism) -> tuple[float, float, float, float]:
     """(xmin, xmax, ymin, ymax) [m] that holds every reachable output point, with a 5 % margin."""
     leaves = {name: np.asarray(getattr(mech, name)) for name in ("a", "l", "m", "base", "plate") if hasattr(mech, name)}
