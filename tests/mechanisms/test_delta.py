@@ -233,10 +233,10 @@ def test_create_validates_and_names_the_field(kwargs, field):
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"platform_mass": -1.0}, "dynamics.platform_mass:"),
-        ({"arm_masses": (1.0, 1.0)}, "dynamics.arm_masses:"),
-        ({"rod_inertias": (0.0, -0.1, 0.0)}, "dynamics.rod_inertias:"),
-        ({"gravity": (0.0, -9.81)}, "dynamics.gravity:"),
+        ({"platform_mass": -1.0}, "platform_mass:"),
+        ({"arm_masses": (1.0, 1.0)}, "arm_masses:"),
+        ({"rod_inertias": (0.0, -0.1, 0.0)}, "rod_inertias:"),
+        ({"gravity": (0.0, -9.81)}, "gravity:"),
     ],
 )
 def test_dynamic_parameters_name_the_field(default, kwargs, field):
@@ -312,7 +312,7 @@ def test_dk_singularity_is_classified_and_judged(default, elbow_in_run):
     judged = with_dynamics(result, default, default.dynamic_parameters(), path, LAW)
     (verdict,) = [e.dynamics for e in judged.events if e.source in ("dk", "dk+ik")][:1]
     print(f"\n  Delta elbows in, centre line: {event.kind.value} at t = {event.t:.6f} s, z = {event.x[2]:.6f} m: {verdict}")
-    assert verdict["torque_verdict"] in ("torque_consistent", "torque_infeasible")
+    assert verdict.verdict in ("torque_consistent", "torque_infeasible")
     assert np.all(np.isfinite(judged["tau"]))
 
 

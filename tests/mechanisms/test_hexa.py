@@ -138,7 +138,7 @@ def test_bad_parameters_name_the_field(default):
         Hexa.create(l=(0.2,) * 5)
     with pytest.raises(ValueError, match="^motor_spacing:"):
         Hexa.create(motor_spacing=-0.1)
-    with pytest.raises(ValueError, match="^dynamics.platform_inertia:"):
+    with pytest.raises(ValueError, match="^platform_inertia:"):
         default.dynamic_parameters(platform_inertia=(1.0, -1.0, 1.0))
 
 
@@ -177,15 +177,16 @@ def test_rotation_about_the_vertical_meets_a_dk_singularity(default, rotation_ru
     npt.assert_allclose(event.s, np.pi / 2, atol=0.01)  # a quarter turn
     assert abs(event.dk_measure) < 1e-12
     judged = with_dynamics(result, default, default.dynamic_parameters(), ROTATION, SPEED)
-    verdict = [e for e in judged.events if e.source in ("dk", "dk+ik")][0].dynamics
+    verdict = [e for e in judged.events if e.source.is_dk][0].dynamics
     print(
         f"\n  HEXA rotation about z: {event.kind.value} at t = {event.t:.6f} s, s = {event.s:.6f} rad; "
-        f"det order {verdict['det_order']}, exponent {verdict['blowup_exponent']}: {verdict['torque_verdict']}; kernel {np.round(verdict['kernel'], 4)}"
+        f"det order {verdict.limit.det_order}, exponent {verdict.limit.blowup_exponent}: {verdict.verdict.value}; "
+        f"kernel {np.round(verdict.kernel, 4)}"
     )
-    assert verdict["torque_verdict"] == "torque_infeasible"
+    assert verdict.verdict == "torque_infeasible"
     assert np.all(np.isfinite(judged["tau"]))
     # The kernel of D_x f: a twist about the vertical (with a little heave).
-    kernel = np.abs(verdict["kernel"])
+    kernel = np.abs(verdict.kernel)
     assert kernel[5] > 0.99 and np.all(kernel[[0, 1, 3, 4]] < 1e-9)
 
 
@@ -248,7 +249,7 @@ def test_hexa_verdicts_do_not_depend_on_the_step(name):
     by_step = {}
     for step in (0.02, 0.01, 0.005):
         result = run_scenario(dataclasses.replace(scenario, step=step))
-        by_step[step] = [(e.t, e.dynamics["torque_verdict"]) for e in result.events if e.source in ("dk", "dk+ik")]
+        by_step[step] = [(e.t, e.torque_verdict) for e in result.events if e.source in ("dk", "dk+ik")]
     assert by_step[0.01], f"{name}: no DK singularity"
     for t, verdict in by_step[0.01]:
         assert verdict != "torque_undetermined"

@@ -279,14 +279,14 @@ def test_from_points_and_validate_name_the_field():
 @pytest.mark.parametrize(
     ("kwargs", "field"),
     [
-        ({"plate_mass": -1.0}, "dynamics.plate_mass:"),
-        ({"plate_inertia": [1.0, 2.0]}, "dynamics.plate_inertia:"),
-        ({"arm_masses": (10.0, 10.0)}, "dynamics.arm_masses:"),
-        ({"rod_masses": (10.0, np.nan, 10.0)}, "dynamics.rod_masses:"),
-        ({"rod_inertias": (0.0, -0.1, 0.0)}, "dynamics.rod_inertias:"),
-        ({"link_mass_position": 1.5}, "dynamics.link_mass_position:"),
-        ({"link_mass_position": [0.5, 0.5]}, "dynamics.link_mass_position:"),
-        ({"gravity": (0.0, 0.0, -9.81)}, "dynamics.gravity:"),
+        ({"plate_mass": -1.0}, "plate_mass:"),
+        ({"plate_inertia": [1.0, 2.0]}, "plate_inertia:"),
+        ({"arm_masses": (10.0, 10.0)}, "arm_masses:"),
+        ({"rod_masses": (10.0, np.nan, 10.0)}, "rod_masses:"),
+        ({"rod_inertias": (0.0, -0.1, 0.0)}, "rod_inertias:"),
+        ({"link_mass_position": 1.5}, "link_mass_position:"),
+        ({"link_mass_position": [0.5, 0.5]}, "link_mass_position:"),
+        ({"gravity": (0.0, 0.0, -9.81)}, "gravity:"),
     ],
 )
 def test_dynamic_parameters_name_the_field(paper, kwargs, field):
@@ -483,8 +483,8 @@ def test_fig8_torque_is_infeasible_at_the_dual_self_motion(paper, fig8):
     print(f"\n  torque verdict at t = {event.t:.6f} s: {event.dynamics}")
     tau = np.max(np.abs(result["tau"]), axis=1)
     print(f"  max |tau| = {tau.max():.4g} N m at t = {result.t[np.argmax(tau)]:.2f} s, median {np.median(tau):.4g} N m")
-    assert event.dynamics["torque_verdict"] == "torque_infeasible"
-    npt.assert_allclose(np.abs(event.dynamics["kernel"]), [0.0, 0.0, 1.0], atol=1e-9)  # plate rotation
+    assert event.torque_verdict == "torque_infeasible"
+    npt.assert_allclose(np.abs(event.dynamics.kernel), [0.0, 0.0, 1.0], atol=1e-9)  # plate rotation
     assert np.all(np.isfinite(result["tau"]))
     assert abs(result.t[np.argmax(tau)] - event.t) <= 0.011
     assert tau.max() > 1e2 * np.median(tau)
