@@ -64,9 +64,7 @@ def output_body(output, platform_mass, platform_inertia, platform_com) -> Output
     inertia = check_masses("platform_inertia", np.asarray(platform_inertia, dtype=float).reshape(-1), count)
     com = np.zeros(output.dim) if platform_com is None else np.asarray(platform_com, dtype=float)
     if com.shape != (output.dim,) or not np.all(np.isfinite(com)):
-        raise ValueError(
-            f"platform_com: expected {output.dim} finite numbers [m], got {np.asarray(platform_com).tolist()}"
-        )
+        raise ValueError(f"platform_com: expected {output.dim} finite numbers [m], got {np.asarray(platform_com).tolist()}")
     return OutputBody(
         mass=device_array(mass),
         offset=device_array(com),
