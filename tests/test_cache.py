@@ -58,7 +58,7 @@ def test_programs_beyond_the_map_budget_are_dropped_and_reloaded(cache_folder, m
 def test_a_second_process_loads_the_programs(tmp_path):
     code = (
         "import sys, numpy as np; from scpm import _cache; _cache.enable(sys.argv[1]);"
-        "from scpm.io.scenario import bundled_scenario; from scpm.io.scenario import load_scenario, run_scenario;"
+        "from scpm.io.scenario import bundled_scenario, load_scenario; from scpm.pipeline import run_scenario;"
         "r = run_scenario(load_scenario(bundled_scenario('demo'))); print(repr(float(np.abs(r['tau']).sum())))"
     )
     first = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True)

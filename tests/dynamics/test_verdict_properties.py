@@ -172,18 +172,18 @@ def test_verdicts_agree_with_the_torque_near_the_singular_instant(name):
     assert _dk(result), f"{name}: no DK singularity to check"
     for event in _dk(result):
         tau, cond = _exact_torques(scenario, result, event, distances)
-        verdict = event.dynamics
+        limit = event.dynamics.limit
         for side in range(2):
             usable = cond[side] <= RESOLVED_COND
             assert usable.sum() >= 3, (name, event.t, cond[side])
             d, peak = distances[usable], tau[side][usable]
-            if verdict["torque_verdict"] == "torque_infeasible":
-                k, c = verdict["blowup_exponent"], verdict["blowup_coefficient"]
+            if limit.verdict == "torque_infeasible":
+                k, c = limit.blowup_exponent, limit.blowup_coefficient
                 slopes = np.diff(np.log(peak)) / np.diff(np.log(d))
                 assert slopes[-1] == pytest.approx(-k, abs=0.05), (name, event.t, side, slopes)
                 assert peak[-1] == pytest.approx(c * d[-1] ** -k, rel=0.01), (name, event.t, side, peak, d)
             else:
-                assert verdict["torque_verdict"] == "torque_consistent"
+                assert limit.verdict == "torque_consistent"
                 assert np.max(peak) <= 1.05 * peak[0] + 1e-9 and np.ptp(peak[-3:]) <= 0.01 * peak[0] + 1e-9, (
                     name,
                     event.t,

@@ -200,9 +200,9 @@ def test_bad_descriptions_name_the_field(default):
         GoughStewart.create(reference_height=-1.0)
     with pytest.raises(ValueError, match=r"^stroke:"):
         GoughStewart.create(stroke=[[0.5, 2.0]] * 5)
-    with pytest.raises(ValueError, match=r"^dynamics.platform_inertia:"):
+    with pytest.raises(ValueError, match=r"^platform_inertia:"):
         default.dynamic_parameters(platform_inertia=(1.0, -1.0, 1.0))
-    with pytest.raises(ValueError, match=r"^dynamics.cylinder_com:"):
+    with pytest.raises(ValueError, match=r"^cylinder_com:"):
         default.dynamic_parameters(cylinder_com=(0.3,) * 5)
     # 6-3: platform joints meeting in pairs are a valid description.
     GoughStewart.create(platform_points=DEFAULT_PLATFORM[[1, 1, 3, 3, 5, 5]]).validate()

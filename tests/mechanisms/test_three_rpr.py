@@ -182,7 +182,7 @@ def test_bad_descriptions_name_the_field(default):
         ThreeRPR.create(stroke=[1.0, 0.5])
     with pytest.raises(ValueError, match=r"^piston_masses:"):
         default.dynamic_parameters(piston_masses=(1.0, -1.0, 1.0))
-    with pytest.raises(ValueError, match=r"^dynamics.gravity:"):
+    with pytest.raises(ValueError, match=r"^gravity:"):
         default.dynamic_parameters(gravity=(0.0, 0.0, -9.81))
     # A flat list (as the scenario layer passes numbers) is the same robot.
     flat = ThreeRPR.create(DEFAULT_BASE.ravel().tolist(), DEFAULT_PLATFORM.ravel().tolist())
