@@ -1,4 +1,4 @@
-"""scpm._linalg: the unrolled small-matrix routines against NumPy, and free of LAPACK calls."""
+"""scpm._linalg: the small-matrix routines against NumPy, and free of LAPACK calls."""
 
 import re
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import scpm  # noqa: F401  (float64)
-from scpm._linalg import det, det_small, solve_small
+from scpm._linalg import det, det_small, solve_small, symmetric_eigen
 
 
 @pytest.mark.parametrize("size", [1, 2, 3, 4, 5, 6])
@@ -34,4 +34,24 @@ def test_det_lowers_without_custom_calls(size):
     # the HEXA's per-sample determinants; a stored program calling LAPACK needs jaxlib's
     # kernels initialised first. scpm's det must stay plain arithmetic.
     text = jax.jit(jax.vmap(det)).lower(jnp.ones((8, size, size))).as_text()
+    assert not re.findall(r"custom_call", text)
+
+
+@pytest.mark.parametrize("size", [2, 3, 4, 6])
+def test_symmetric_eigen_agrees_with_lapack_on_gram_matrices_near_rank_loss(size):
+    # Gram matrices A^T A as the reduced solve meets them (cond(D_x f) up to 1e9, so
+    # eigenvalue ratios to 1e18), batched as in the vmapped paths and mapped as in the
+    # torque loop: V diagonalizes G to round-off of |G| and stays orthonormal.
+    rng = np.random.default_rng(size)
+    a = rng.normal(size=(64, size, size))
+    a[1::2, :, 0] = a[1::2, :, 1] * (1.0 + 10.0 ** rng.uniform(-9, -3, size=(32, 1)))
+    gram = np.einsum("bji,bjk->bik", a, a)
+    for run in (jax.vmap(symmetric_eigen), lambda g: jax.lax.map(symmetric_eigen, g)):
+        values, vectors = (np.asarray(v) for v in jax.jit(run)(gram))
+        scale = np.abs(gram).max(axis=(1, 2))[:, None, None]
+        assert (np.abs(gram @ vectors - vectors * values[:, None, :]) / scale).max() <= 1e-15 * 8 * size
+        assert np.abs(np.einsum("bji,bjk->bik", vectors, vectors) - np.eye(size)).max() <= 1e-14
+        reference = np.sort(np.linalg.eigvalsh(gram), axis=1)
+        np.testing.assert_allclose(np.sort(values, axis=1), reference, rtol=0, atol=1e-14 * scale[:, :, 0].max())
+    text = jax.jit(jax.vmap(symmetric_eigen)).lower(jnp.asarray(gram)).as_text()
     assert not re.findall(r"custom_call", text)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -98,22 +99,44 @@ def _half_angle_cos_sin(y: Array, x: Array) -> tuple[Array, Array]:
     return jnp.where(first, c1, 0.5 * sin2 / s2), jnp.where(first, 0.5 * sin2 / c1, s2)
 
 
+def _rotate(a: Array, vectors: Array, p: int, q: int) -> tuple[Array, Array]:
+    """One Jacobi rotation that zeroes a[p, q]: rows and columns p, q change, as rank-one
+    updates with one-hot vectors (plain arithmetic that fuses; ``.at[].set`` would scatter)."""
+    c, s = _half_angle_cos_sin(2.0 * a[p, q], a[q, q] - a[p, p])
+    e_p, e_q = (jnp.zeros(a.shape[0], dtype=a.dtype).at[k].set(1.0) for k in (p, q))
+    row_p, row_q = a[p], a[q]
+    a = a + jnp.outer(e_p, (c - 1.0) * row_p - s * row_q) + jnp.outer(e_q, s * row_p + (c - 1.0) * row_q)
+    col_p, col_q = a[:, p], a[:, q]
+    a = a + jnp.outer((c - 1.0) * col_p - s * col_q, e_p) + jnp.outer(s * col_p + (c - 1.0) * col_q, e_q)
+    vec_p, vec_q = vectors[:, p], vectors[:, q]
+    vectors = vectors + jnp.outer((c - 1.0) * vec_p - s * vec_q, e_p) + jnp.outer(s * vec_p + (c - 1.0) * vec_q, e_q)
+    return a, vectors
+
+
 def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Array]:
     """Eigenvalues (unsorted) and eigenvectors (columns) of a small symmetric matrix.
 
     Cyclic Jacobi rotations; one rotation is exact for 2 x 2, and the default number of
-    sweeps reaches float64 round-off for the sizes scpm meets.
+    sweeps reaches float64 round-off for the sizes scpm meets. Up to 3 x 3 the sweeps
+    are unrolled; above, one sweep (its rotations unrolled) is the body of a
+    ``fori_loop``: six unrolled sweeps of a 6 x 6 matrix were two thirds of the HEXA's
+    torque program.
     """
     size = matrix.shape[0]
     sweeps = (1 if size <= 2 else 6) if sweeps is None else sweeps
-    a = matrix
-    vectors = jnp.eye(size, dtype=matrix.dtype)
-    for _ in range(sweeps):
-        for p in range(size):
-            for q in range(p + 1, size):
-                c, s = _half_angle_cos_sin(2.0 * a[p, q], a[q, q] - a[p, p])
-                rotation = jnp.eye(size, dtype=matrix.dtype)
-                rotation = rotation.at[p, p].set(c).at[q, q].set(c).at[p, q].set(s).at[q, p].set(-s)
-                a = rotation.T @ a @ rotation
-                vectors = vectors @ rotation
+    pairs = [(p, q) for p in range(size) for q in range(p + 1, size)]
+
+    def sweep(_, carry):
+        a, vectors = carry
+        for p, q in pairs:
+            a, vectors = _rotate(a, vectors, p, q)
+        return a, vectors
+
+    carry = (matrix, jnp.eye(size, dtype=matrix.dtype))
+    if size <= 3:
+        for k in range(sweeps):
+            carry = sweep(k, carry)
+    else:
+        carry = jax.lax.fori_loop(0, sweeps, sweep, carry)
+    a, vectors = carry
     return jnp.diagonal(a), vectors

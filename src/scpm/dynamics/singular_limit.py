@@ -48,10 +48,10 @@ import jax.numpy as jnp
 import numpy as np
 from numpy.polynomial import chebyshev
 
-from scpm.dynamics.kinematics import chain_state
+from scpm.dynamics.kinematics import joint_coordinates, passive_rates
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
-from scpm.sc.integrator import project_to_closure, rk4_step
+from scpm.sc.integrator import project_to_closure, rk4_step, velocity
 from scpm.sc.timelaw import TimeLaw
 
 NODES = 21
@@ -167,14 +167,19 @@ def expansion_states(mech: Mechanism, path: Path, law: TimeLaw, q):
     states : Array, shape (len(RADII) * NODES, n+1)
         q at each offset, on the closure h = 0.
     """
-    state = chain_state(mech, path, law, q)
-    rates = state["dphi"]
+    # The joint rates alone (first order): the accelerations of chain_state would double
+    # the program, which compiles on a user's first run.
+    dq = velocity(mech, path, law, q)
+    x = path.point(q[0])
+    phi = joint_coordinates(mech, x, q[1:])
+    dx = mech.chart_velocity(x, path.tangent(q[0]) * dq[0])
+    rates = jnp.concatenate([dq[1:, None], passive_rates(mech, x, dx, phi, dq[1:])], axis=1)
     angular = mech.angular_joints
     if angular.all():
         fastest = jnp.max(jnp.abs(rates))
     else:
         # Lengths in units of the longest one (a leg-length robot's size), angles in rad.
-        lengths = jnp.abs(state["phi"][~angular])
+        lengths = jnp.abs(phi[~angular])
         scale = jnp.maximum(jnp.max(lengths), jnp.finfo(q.dtype).tiny)
         fastest = jnp.maximum(jnp.max(jnp.abs(rates[angular]), initial=0.0), jnp.max(jnp.abs(rates[~angular])) / scale)
     rho = RADIUS / jnp.maximum(fastest, jnp.finfo(q.dtype).tiny)

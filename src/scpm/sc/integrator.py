@@ -25,14 +25,14 @@ from jax.typing import ArrayLike
 
 from scpm._arrays import CHUNKS, in_chunks
 from scpm._cache import cached_jit
-from scpm._linalg import det, solve_spd
+from scpm._linalg import solve_spd
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.nullspace import (
     augmented_jacobian,
     closure,
     closure_and_jacobian,
-    dk_measure,
+    dk_determinant_and_measure,
     null_vector_from_jacobian,
     output_jacobian,
     row_scale,
@@ -251,6 +251,7 @@ def sample(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Arr
     theta_a = q[1:]
     d_x_f = output_jacobian(mech, x, theta_a)
     scale = row_scale(d_q_h)
+    det_dk, dk = dk_determinant_and_measure(d_x_f)
     return {
         "s": q[0],
         "x": x,
@@ -264,9 +265,9 @@ def sample(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Arr
         "theta_p": mech.passive_joints(x, theta_a),
         "null_vector": null,
         "b": law.b(q, null, g_prime),
-        "det_dk": det(d_x_f),
-        "det_ik": det(d_q_h[:, 1:]),
-        "dk_measure": dk_measure(d_x_f),
+        "det_dk": det_dk,
+        "det_ik": null[0],  # det D_theta f: D_theta f is diagonal, and v0 is its product
+        "dk_measure": dk,
         "null_normalized": null / jnp.maximum(scale, jnp.finfo(q.dtype).tiny),
         "residual": jnp.max(jnp.abs(closure(mech, path, q))),
     }

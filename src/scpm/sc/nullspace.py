@@ -109,5 +109,11 @@ def row_scale(d_q_h: Array) -> Array:
 
 def dk_measure(d_x_f: Array) -> Array:
     """det D_x f / prod_i |row_i of D_x f|, in [-1, 1]: zero exactly at DK singularities."""
+    return dk_determinant_and_measure(d_x_f)[1]
+
+
+def dk_determinant_and_measure(d_x_f: Array) -> tuple[Array, Array]:
+    """(det D_x f, :func:`dk_measure`) from one determinant."""
     norms = jnp.linalg.norm(d_x_f, axis=1)
-    return det(d_x_f) / jnp.maximum(jnp.prod(norms), jnp.finfo(d_x_f.dtype).tiny)
+    determinant = det(d_x_f)
+    return determinant, determinant / jnp.maximum(jnp.prod(norms), jnp.finfo(d_x_f.dtype).tiny)
