@@ -208,6 +208,6 @@ def test_the_papers_five_bar_verdicts():
     assert masked and all(e.torque_verdict == "torque_consistent" for e in masked)
     scenario, fig5 = _reference("fig5")
     aligned = [e for e in _dk(fig5) if e.kind.value == "dk_masked"]
-    elbows = [np.stack([scenario.mechanism.link_polylines(e.x, e.theta_a)[1 + i][1] for i in range(2)]) for e in aligned]
+    elbows = [np.asarray(scenario.mechanism.elbows(np.asarray(e.theta_a))) for e in aligned]
     at_origin = [e for e, b in zip(aligned, elbows) if np.max(np.linalg.norm(b, axis=1)) <= 1e-6]
     assert at_origin and all(e.torque_verdict == "torque_consistent" for e in at_origin)

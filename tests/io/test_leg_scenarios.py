@@ -4,6 +4,9 @@ literature with the expected event kind and force verdict, at other steps and in
 The 3-RPR runs in the default tier (its programs compile in seconds); the Gough-Stewart's SC and
 dynamics programs compile for a minute or two on a small machine, so its runs are slow-tier, as
 the robot's own SC test in tests/mechanisms/test_gough_stewart.py.
+
+Sweeps take every mechanism kind a scenario takes: each bundled robot and a robot file build the
+same run, and a sweep of a five-bar described by its legs gives the built-in five-bar's rows.
 """
 
 from __future__ import annotations
@@ -204,3 +207,94 @@ def test_linear_delta_meets_coplanar_rods_with_carriage_one_below(linear_delta, 
     assert limit.t_singular == pytest.approx(2.1947, abs=1e-3)
     assert abs(dk.dynamics.kernel[2]) == pytest.approx(np.sin(np.radians(31.6)), abs=0.01)  # the weight across the rods
     assert np.min(result["theta_a"]) > 0.06  # every carriage above the bed
+
+
+# -- sweeps: every mechanism kind a scenario accepts ---------------------------------------------------
+def _legs_three_rpr(data: dict) -> dict:
+    """three_rpr.toml's tables with its robot as a robot file: kind = "legs", three length legs."""
+    mechanism = data["mechanism"]
+    legs = [{"type": "length", "base": b, "platform": c} for b, c in zip(mechanism["base_points"], mechanism["platform_points"])]
+    return {**data, "mechanism": {"kind": "legs", "output": "planar_pose", "leg": legs}}
+
+
+def test_sweep_runs_build_every_mechanism_kind_a_scenario_accepts():
+    """A sweep's run is built from its tables by the scenario parser's registry: for one bundled scenario of
+    every registered kind, and three_rpr.toml as a robot file (kind = "legs"), the run's robot, path, start
+    and dynamic parameters are the scenario's."""
+    import tomllib
+
+    import jax
+
+    from scpm.io.scenario import MECHANISM_KINDS, parse_scenario
+    from scpm.io.sweep_runs import RunSetup
+
+    files = {}
+    for file in sorted(bundled_scenario("demo").parent.glob("*.toml")):
+        data = tomllib.loads(file.read_text())
+        if "mechanism" in data:
+            files.setdefault(data["mechanism"]["kind"], data)
+    files["legs"] = _legs_three_rpr(files["three_rpr"])
+    assert set(files) == set(MECHANISM_KINDS)
+    for kind, data in files.items():
+        scenario = parse_scenario(data, name=kind)
+        run = RunSetup(data)({})
+        assert type(run.mechanism) is type(scenario.mechanism), kind
+        assert run.mechanism.kind == kind and run.path.dim == scenario.mechanism.n
+        for ours, theirs in ((run.mechanism, scenario.mechanism), (run.dynamics, scenario.dynamics)):
+            assert jax.tree.structure(ours) == jax.tree.structure(theirs), kind
+            for a, b in zip(jax.tree.leaves(ours), jax.tree.leaves(theirs)):
+                np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+        assert run.s == float(scenario.q0[0]), kind
+
+
+# The five-bar sweep of tests/studies/test_sweep.py (its chunk, step and duration: the same batched programs
+# for the five-bar), over the start alone, once with the robot as kind = "five_bar" and once as a robot file.
+FIVE_BAR_SWEEP = """
+[sweep]
+chunk = 4
+seed = 5
+
+[scenario]
+mechanism = MECHANISM
+path = {kind = "line", point = [0.0, 1.0], direction = [1.0, 0.0]}
+start = {s = -0.7, working_mode = [1, -1]}
+motion = {b = 1.0, duration = 3.0, step = 0.01}
+dynamics = DYNAMICS
+
+[[parameter]]
+key = "start.s"
+values = [-0.75, -0.7, 0.3, 0.6]
+"""
+FIVE_BAR = '{kind = "five_bar", a = [1.0, 0.8], l = [1.1, 0.9], m = [1.2, 1.0]}'
+FIVE_BAR_DYNAMICS = "{output_mass = 1.0, elbow_masses = [0.01, 0.01], gravity = [0.0, 0.0]}"
+FIVE_BAR_LEGS = (
+    '{kind = "legs", output = "planar_point", leg = ['
+    '{type = "arm", base = [1.0, 0.0], platform = [0.0, 0.0], arm = 1.1, rod = 1.2}, '
+    '{type = "arm", base = [-0.8, 0.0], platform = [0.0, 0.0], arm = 0.9, rod = 1.0}]}'
+)
+LEGS_DYNAMICS = "{platform_mass = 1.0, elbow_masses = [0.01, 0.01], gravity = [0.0, 0.0]}"
+
+
+@pytest.mark.slow  # the robot file's batched programs, with torques, compile for a minute or two on 2 cores
+def test_a_sweep_of_a_robot_file_gives_the_built_in_robots_rows(tmp_path):
+    """The same five-bar as kind = "five_bar" and as kind = "legs" (two arm legs on a planar point): the same
+    rows, run by run (status, events by kind, the torques' peaks)."""
+    from scpm.io.sweep_file import load_sweep
+    from scpm.io.sweep_output import run_sweep
+
+    rows = {}
+    for name, mechanism, dynamics in (("five_bar", FIVE_BAR, FIVE_BAR_DYNAMICS), ("legs", FIVE_BAR_LEGS, LEGS_DYNAMICS)):
+        file = tmp_path / f"{name}.toml"
+        file.write_text(FIVE_BAR_SWEEP.replace("MECHANISM", mechanism).replace("DYNAMICS", dynamics))
+        _, rows[name], _ = run_sweep(load_sweep(file), tmp_path / f"{name}-out", progress=False)
+    assert len(rows["legs"]) == len(rows["five_bar"]) == 4
+    completed = 0
+    for ours, theirs in zip(sorted(rows["legs"], key=lambda r: r["run"]), sorted(rows["five_bar"], key=lambda r: r["run"])):
+        assert ours.keys() == theirs.keys()
+        for key, value in theirs.items():
+            if isinstance(value, float):
+                assert ours[key] == pytest.approx(value, rel=1e-12, abs=1e-12, nan_ok=True), key
+            else:
+                assert ours[key] == value, key
+        completed += theirs["status"] == "completed"
+    assert completed >= 3  # s = -0.75 may be out of a leg's reach; the others run

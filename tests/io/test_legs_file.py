@@ -1,10 +1,10 @@
 """The robot file, ``[mechanism] kind = "legs"``: a robot described by its output and its legs is the
-hand-written robot of the same description (the bundled 3-RPR's run to 1e-12, the 3-PRR's, linear Delta's
+built-in robot of the same description (the bundled 3-RPR's run to 1e-12, the 3-PRR's, linear Delta's
 and Gough-Stewart's arrays; the five-bar demo's and the 3-RRR fig8's events and torques to 1e-12 as arm legs,
 the Delta's and HEXA's arrays), and every bad description is a one-line error naming the field.
 
 The 3-RPR and five-bar runs compile programs of their own (about 20 s each on 2 cores, as many again for the
-hand-written robots' where no other test has compiled them), the 3-RRR's for longer (the slow tier); the rest
+built-in robots' where no other test has compiled them), the 3-RRR's for longer (the slow tier); the rest
 builds robots and parses. Run with ``-s`` to see the measured differences.
 """
 
@@ -23,7 +23,6 @@ import pytest
 
 from scpm.io.scenario import bundled_scenario, dynamics_from_table, load_scenario, parse_scenario
 from scpm.mechanisms import Delta, GoughStewart, Hexa, LinearDelta, ThreePRR, ThreeRPR
-from scpm.mechanisms.legs.classic import delta_from_legs, five_bar_from_legs, hexa_from_legs, three_rrr_from_legs
 from scpm.mechanisms.legs.described import LEG_TYPES, OUTPUTS, ArmLeg, LengthLeg, SliderLeg, describe
 from scpm.mechanisms.linear_delta import tower_layout
 from scpm.pipeline import ScenarioError, run_scenario
@@ -156,10 +155,9 @@ def with_dynamics(scenario: str, table: dict) -> str:
 ARM_SCENARIOS = {
     # the bundled five-bar demo's [dynamics] in the arm legs' keys; distribute_output = true is the
     # planar point's default, as the five-bar's
-    "demo": (five_bar_from_legs, "planar_point", {"platform_mass": 1.0, "elbow_masses": [0.01, 0.01], "gravity": [0.0, 0.0]}),
+    "demo": ("planar_point", {"platform_mass": 1.0, "elbow_masses": [0.01, 0.01], "gravity": [0.0, 0.0]}),
     # fig8's: the lumped link masses at mid-length (link_mass_position = 0.5) are the default arm_com, rod_com
     "fig8": (
-        three_rrr_from_legs,
         "planar_pose",
         {"platform_mass": 10.0, "platform_inertia": 10.0, "arm_masses": [10.0] * 3, "rod_masses": [10.0] * 3},
     ),
@@ -169,15 +167,15 @@ REGULAR = 1e4  # cond(D_x f) below which the torques are compared to 1e-12 of th
 
 @pytest.fixture(
     scope="module",
-    # fig8: the 3-RRR's programs compile for about a minute (as in tests/mechanisms/test_arm_legs.py)
+    # fig8: the 3-RRR's programs compile for about a minute
     params=["demo", pytest.param("fig8", marks=pytest.mark.slow)],
 )
 def arm_runs(request):
     """(name, bundled scenario, its robot file of arm legs, their runs)."""
     name = request.param
-    convert, output, dynamics = ARM_SCENARIOS[name]
+    output, dynamics = ARM_SCENARIOS[name]
     reference = load_scenario(bundled_scenario(name))
-    table = legs_table(output, arm_legs(convert(reference.mechanism)))
+    table = legs_table(output, arm_legs(reference.mechanism))
     described = parse_scenario(
         tomllib.loads(with_dynamics(with_mechanism(bundled_scenario(name).read_text(), table), dynamics)), name=name
     )
@@ -212,25 +210,21 @@ def test_bundled_arm_robots_described_by_their_legs_give_the_same_events_and_tor
 
 
 def test_arm_descriptions_build_the_leg_built_robots():
-    """The five-bar, 3-RRR, Delta and HEXA as arm legs: the classic leg-built robots' arrays (the Delta's and
+    """The five-bar, 3-RRR, Delta and HEXA as arm legs: the built-in robots' arrays (the Delta's and
     the HEXA's to round-off: their axes come normalised from u = w x t; the 3-RRR's platform revolutes zeroed at
     the reference pose, not at phi + beta_i - rod angle), and their default dynamic parameters."""
-    five_bar = five_bar_from_legs(load_scenario(bundled_scenario("demo")).mechanism)
+    five_bar = load_scenario(bundled_scenario("demo")).mechanism
     legs = [ArmLeg(**{k: v for k, v in leg.items() if k != "type"}) for leg in arm_legs(five_bar)]
     described = describe("planar_point", legs)
     _leaves_equal(described, five_bar)
     _leaves_equal(described.dynamic_parameters(), five_bar.dynamic_parameters())
     assert described.effort_units == ("N m",) * 2
-    three_rrr = three_rrr_from_legs(load_scenario(bundled_scenario("fig8")).mechanism)
+    three_rrr = load_scenario(bundled_scenario("fig8")).mechanism
     described = describe("planar_pose", [ArmLeg(**{k: v for k, v in leg.items() if k != "type"}) for leg in arm_legs(three_rrr)])
     for key in ("base", "outward", "tangent", "frame", "plate", "arm", "rod"):
         npt.assert_array_equal(np.asarray(getattr(described.legs, key)), np.asarray(getattr(three_rrr.legs, key)))
     _leaves_equal(described.dynamic_parameters(), three_rrr.dynamic_parameters())
-    for mech, convert, output in (
-        (Delta.create(), delta_from_legs, "spatial_point"),
-        (Hexa.create(), hexa_from_legs, "spatial_pose"),
-    ):
-        robot = convert(mech)
+    for robot, output in ((Delta.create(), "spatial_point"), (Hexa.create(), "spatial_pose")):
         arrays = robot.legs
         axes = np.cross(np.asarray(arrays.outward), np.asarray(arrays.tangent))  # the frame [w, u, w x u], t = u x w
         described = describe(
@@ -324,7 +318,7 @@ def prr(i: int, **keys) -> list[dict]:
 
 # A planar 3-RRR on the 3-RPR's points, and the default Delta, as arm legs
 RRR_LEGS = [{"type": "arm", "base": b, "platform": c, "arm": 0.7, "rod": 0.7} for b, c in zip(RPR_BASE, RPR_PLATFORM)]
-_DELTA = delta_from_legs(Delta.create()).legs
+_DELTA = Delta.create().legs
 DELTA_LEGS = [
     {"type": "arm", "base": b, "axis": u, "platform": c, "arm": l, "rod": m}
     for b, u, c, l, m in zip(

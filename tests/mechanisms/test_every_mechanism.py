@@ -21,6 +21,7 @@ see the measured figures.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Callable
 
 import numpy as np
@@ -39,6 +40,7 @@ from generic import (
 )
 
 import scpm
+from scpm.errors import ScpmError
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.mechanisms import MECHANISMS, Delta, FiveBar, Hexa, Mechanism, ThreeRRR
 from scpm.mechanisms.inertia import DynamicParameters
@@ -88,19 +90,12 @@ CASES: dict[str, Callable[[], Case]] = {
     "three_rrr": lambda: scenario_case("fig8"),
     "delta": lambda: scenario_case("delta_vertical"),
     "hexa": lambda: scenario_case("hexa_rotation", regular_cond=1e3),
-    # No bundled scenario yet: the class defaults turning about an off-centre axis. The
-    # legs' strokes bound no motion, so a path with a translation would carry them off to
-    # arbitrary lengths over the slow tier's long run; a rotation stays bounded (and
-    # crosses the DK singularities at a quarter turn, whose states the dynamics skip).
-    "three_rpr": lambda: default_case(
-        "three_rpr", LinePath.create([0.05, -0.03, 0.2], [0.0, 0.0, 1.0]), SPEED, dynamics={"gravity": (0.0, -9.81)}
-    ),
-    "gough_stewart": lambda: default_case(
-        "gough_stewart",
-        PoseLinePath.create([0.02, -0.01, 1.05], [0.05, -0.03, 0.1], [0.0, 0.0, 0.0], [0.1, 0.05, 1.0]),
-        SPEED,
-        regular_cond=1e3,
-    ),
+    # The legs' strokes bound no motion, so a path with a translation would carry them off to
+    # arbitrary lengths over the slow tier's long run; the bundled scenarios turn the platform about
+    # a fixed point (the 3-RPR, in a vertical plane, through the DK singularity at a quarter turn,
+    # whose states the dynamics skip) and about the vertical (the Gough-Stewart), which stays bounded.
+    "three_rpr": lambda: scenario_case("three_rpr"),
+    "gough_stewart": lambda: scenario_case("gough_stewart", regular_cond=1e3),
     # The 3-PRR turns about its centre through the dual self-motion of concurrent rods, the
     # linear Delta moves its effector away from tower 1 to an IK singularity and back; the
     # rods' reach bounds both motions (the output reverses at the legs' IK singularities), as
@@ -227,6 +222,21 @@ def report(kind: str, check: str, value) -> None:
 def test_every_registered_kind_has_a_case():
     missing = sorted(set(MECHANISMS) - set(CASES))
     assert not missing, f"registered mechanisms without an entry in CASES of {__file__}: {missing}"
+
+
+@pytest.mark.parametrize("registered", sorted(MECHANISMS))
+def test_bad_create_arguments_raise_one_line_scpm_errors_naming_the_argument(registered):
+    """Every parameter of every registered kind's ``create``, as NaNs of its default's shape and as an array of
+    another shape: an :class:`scpm.errors.ScpmError` (a ``ValueError`` too) whose field is the parameter."""
+    cls = MECHANISMS[registered]
+    defaults = inspect.signature(cls.create).parameters
+    for name in cls.parameter_names:
+        default = np.asarray(defaults[name].default, dtype=float)
+        for bad in (np.full(default.shape, np.nan), np.ones(default.shape + (2,) if default.ndim else (2, 2))):
+            with pytest.raises(ScpmError) as caught:
+                cls.create(**{name: bad.tolist()})
+            assert isinstance(caught.value, ValueError)
+            assert caught.value.field == name and "\n" not in str(caught.value), f"{registered}.{name}: {caught.value}"
 
 
 @pytest.fixture(scope="module", params=ENTRIES)

@@ -7,6 +7,7 @@ in the module docstring: A1 = (+a1, 0), A2 = (-a2, 0), B_i = A_i + l_i (cos, sin
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import jax
@@ -14,9 +15,17 @@ import jax.numpy as jnp
 import numpy as np
 import numpy.testing as npt
 import pytest
-from generic import batched_constraint, batched_ik, batched_reach, batched_working_mode, check_output_jacobian
+from generic import (
+    batched_constraint,
+    batched_dk,
+    batched_ik,
+    batched_reach,
+    batched_working_mode,
+    check_output_jacobian,
+)
 
 from scpm import FiveBar
+from scpm.errors import ScpmError
 
 MECHANISMS = ["five_bar", "five_bar_asym"]
 WORKING_MODES = [np.array(wm, dtype=float) for wm in itertools.product((1.0, -1.0), repeat=2)]
@@ -61,7 +70,6 @@ def wrap(angle):
 
 # -- compiled once for both mechanisms (a FiveBar is a pytree of length arrays) ------
 _PASSIVE = jax.jit(jax.vmap(lambda mech, x, th: mech.passive_joints(x, th), in_axes=(None, 0, 0)))
-_DK = jax.jit(jax.vmap(lambda mech, th, mode: mech.direct_kinematics(th, mode), in_axes=(None, 0, None)))
 
 
 def ik(mech, xs, wm):
@@ -110,32 +118,34 @@ def test_two_working_modes_give_distinct_solutions(mech, rng):
 
 
 # -- direct kinematics ----------------------------------------------------------------
+def np_assembly_modes(mech, theta):
+    """The two intersections of the rod circles about B_1 and B_2, computed with numpy: (2, 2) [m]."""
+    _, _, m = np_lengths(mech)
+    b = np_elbows(mech, theta)
+    e = b[1] - b[0]
+    dist = np.linalg.norm(e)
+    along = (m[0] ** 2 - m[1] ** 2 + dist**2) / (2.0 * dist)
+    across = np.sqrt(m[0] ** 2 - along**2)
+    unit = e / dist
+    normal = np.array([-unit[1], unit[0]])
+    return np.stack([b[0] + along * unit + across * normal, b[0] + along * unit - across * normal])
+
+
 @pytest.mark.parametrize("wm", WORKING_MODES, ids=lambda w: f"wm{int(w[0]):+d}{int(w[1]):+d}")
-def test_direct_kinematics_recovers_output(mech, rng, wm):
+def test_direct_kinematics_finds_the_assembly_mode_of_its_guess(mech, rng, wm):
     xs = random_reachable_points(mech, rng, 100)
     thetas = ik(mech, xs, wm)
-    plus = np.asarray(_DK(mech, jnp.asarray(thetas), 1))
-    minus = np.asarray(_DK(mech, jnp.asarray(thetas), -1))
-    # Skip near DK singularities (x almost on the line B1 B2, or coincident elbows).
-    b = np.stack([np_elbows(mech, th) for th in thetas])
-    e = b[:, 1] - b[:, 0]
-    rel = xs - b[:, 0]
-    sin_angle = (e[:, 0] * rel[:, 1] - e[:, 1] * rel[:, 0]) / (np.linalg.norm(e, axis=1) * np.linalg.norm(rel, axis=1) + 1e-300)
-    keep = (np.linalg.norm(e, axis=1) > 1e-2) & (np.abs(sin_angle) > 0.05)
+    modes = np.stack([np_assembly_modes(mech, th) for th in thetas])  # (100, 2, 2)
+    # Away from DK singularities: the two assembly modes well apart (x not on the line B1 B2).
+    keep = np.linalg.norm(modes[:, 0] - modes[:, 1], axis=1) > 0.05
     assert keep.sum() > 50
-    err_plus = np.linalg.norm(plus - xs, axis=1)[keep]
-    err_minus = np.linalg.norm(minus - xs, axis=1)[keep]
-    # One assembly mode recovers x, the other is a different point.
-    npt.assert_array_less(np.minimum(err_plus, err_minus), 1e-9)
-    npt.assert_array_less(1e-6, np.maximum(err_plus, err_minus))
-    # The documented convention: +1 <=> x counter-clockwise of the line from B1 to B2.
-    npt.assert_array_equal(err_plus < err_minus, sin_angle[keep] > 0)
-
-
-def test_direct_kinematics_nan_when_rods_cannot_meet(five_bar):
-    # Arms pointing outwards: B1 = (2, 0), B2 = (-2, 0), 4 m apart > m1 + m2 = 2 m.
-    x = _DK(five_bar, jnp.array([[0.0, np.pi]]), 1)
-    assert np.all(np.isnan(np.asarray(x)))
+    own = np.argmin(np.linalg.norm(modes - xs[:, None, :], axis=2), axis=1)
+    npt.assert_allclose(modes[np.arange(len(xs)), own][keep], xs[keep], atol=1e-9)  # one of them is x
+    for which in (0, 1):  # from a guess a few mm off either assembly mode, Newton reaches that one
+        guess = modes[:, which] + rng.normal(scale=0.005, size=xs.shape)
+        found, residual = (np.asarray(v) for v in batched_dk(mech, jnp.asarray(thetas), jnp.asarray(guess)))
+        npt.assert_allclose(found[keep], modes[keep, which], rtol=0, atol=1e-10)
+        assert np.max(residual[keep]) < 1e-13
 
 
 # -- reach ----------------------------------------------------------------------------
@@ -190,15 +200,22 @@ def test_passive_joints_are_rod_minus_arm_angle(mech, rng):
     ids=["neg0", "neg1", "zero0", "zero1", "nan", "inf", "three", "one", "scalar"],
 )
 def test_validate_names_the_field(field, bad):
-    with pytest.raises(ValueError, match=rf"^{field}:"):
+    with pytest.raises(ScpmError, match=rf"^{field}:") as caught:
         FiveBar.create(**{field: bad})
+    assert caught.value.field == field and "\n" not in str(caught.value)
 
 
 def test_validate_direct_construction():
-    mech = FiveBar(a=jnp.array([1.0, 1.0]), l=jnp.array([1.0, -1.0]), m=jnp.array([1.0, 1.0]))
-    with pytest.raises(ValueError, match=r"^l:"):
-        mech.validate()
-    FiveBar.create(a=(0.3, 2.0), l=(1e-3, 5.0), m=(7.0, 0.1)).validate()  # valid: no error
+    mech = FiveBar.create()
+    bad = dataclasses.replace(mech, legs=dataclasses.replace(mech.legs, arm=jnp.array([1.0, -1.0])))
+    with pytest.raises(ScpmError, match=r"^l:"):
+        bad.validate()
+    valid = FiveBar.create(a=(0.3, 2.0), l=(1e-3, 5.0), m=(7.0, 0.1))
+    valid.validate()  # no error
+    npt.assert_array_equal(np.asarray(valid.a), [0.3, 2.0])  # the lengths read back as given
+    npt.assert_array_equal(np.asarray(valid.l), [1e-3, 5.0])
+    npt.assert_array_equal(np.asarray(valid.m), [7.0, 0.1])
+    npt.assert_array_equal(np.asarray(valid.base_points()), [[0.3, 0.0], [-2.0, 0.0]])
 
 
 # -- D_x f in closed form (the generic suite checks it against central differences) -----

@@ -10,11 +10,10 @@ import numpy as np
 import numpy.testing as npt
 import pytest
 
-from scpm.mechanisms.delta import rot_x, rot_y, rot_z
 from scpm.mechanisms.gough_stewart import GoughStewart
 from scpm.mechanisms.legs import LEG_LENGTH, PLANAR_POSE, SPATIAL_POSE
 from scpm.mechanisms.legs.length import check_stroke
-from scpm.mechanisms.legs.outputs import xyz_angles
+from scpm.mechanisms.legs.outputs import rot_x, rot_y, rot_z, xyz_angles
 from scpm.mechanisms.three_rpr import ThreeRPR, regular_triangle
 from scpm.se3 import exp_so3, pose_vector
 

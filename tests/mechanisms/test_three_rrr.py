@@ -9,6 +9,7 @@ Run with ``-s`` to see the events found on the Figure 8 path.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import tomllib
 
@@ -29,6 +30,7 @@ from generic import (
 import scpm
 from scpm import ThreeRRR
 from scpm.dynamics.analysis import with_dynamics
+from scpm.errors import ScpmError
 from scpm.io.scenario import parse_scenario
 from scpm.mechanisms.three_rrr import equilateral_triangle
 from scpm.pipeline import ScenarioError
@@ -255,8 +257,9 @@ def test_link_polylines(mech, rng):
     ],
 )
 def test_create_validates_and_names_the_field(field, bad):
-    with pytest.raises(ValueError, match=rf"^{field}:"):
+    with pytest.raises(ScpmError, match=rf"^{field}:") as caught:
         ThreeRRR.create(**{field: bad})
+    assert caught.value.field == field and "\n" not in str(caught.value)
 
 
 def test_from_points_and_validate_name_the_field():
@@ -265,8 +268,9 @@ def test_from_points_and_validate_name_the_field():
         ThreeRRR.from_points(tri[:2], tri, (1.0,) * 3, (1.0,) * 3)
     with pytest.raises(ValueError, match=r"^plate:"):
         ThreeRRR.from_points(tri, tri + np.array([[np.nan, 0.0]] * 3), (1.0,) * 3, (1.0,) * 3)
-    direct = ThreeRRR(base=jnp.asarray(tri), plate=jnp.asarray(tri), l=jnp.array([1.0, -1.0, 1.0]), m=jnp.ones(3))
-    with pytest.raises(ValueError, match=r"^l:"):
+    valid = ThreeRRR.from_points(tri, tri, (1.0,) * 3, (1.0,) * 3)
+    direct = dataclasses.replace(valid, legs=dataclasses.replace(valid.legs, arm=jnp.array([1.0, -1.0, 1.0])))
+    with pytest.raises(ScpmError, match=r"^l:"):
         direct.validate()
     ThreeRRR.create(base_side=[3.0], plate_side=0.2, l=(1.0, 2.0, 3.0), m=(0.1, 0.2, 0.3)).validate()  # valid
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -151,3 +153,85 @@ def test_leg_length_robot_extent_and_its_one_working_mode():
     assert np.nanmax(np.abs(smap["dk_measure"][0])) < 1e-12
     lo, hi = reachable_extent(limited, resolution=60)[:2]
     assert extent[0] <= lo < hi <= extent[1]
+
+
+# -- the default window: every reachable output position inside ----------------------------------
+def _extent_robots():
+    """Robots of every leg type, their lengths all different; the bound of their reach from the geometry,
+    written out with numpy: |x - A_i| <= l_i + m_i + |c_i| (arms), the slider's travel plus the rod plus |c_i|."""
+    from scpm.mechanisms import Delta, LinearDelta, ThreePRR, ThreeRPR
+    from scpm.mechanisms.legs.described import ArmLeg, describe
+    from scpm.mechanisms.three_rrr import equilateral_triangle
+
+    def sliders(stroke, **parameters):  # ThreePRR.create has no stroke: the slider legs' own limits
+        mech = ThreePRR.create(**parameters)
+        return dataclasses.replace(mech, legs=dataclasses.replace(mech.legs, stroke=jnp.asarray(np.tile(stroke, (3, 1)))))
+
+    base = equilateral_triangle(2.0) + np.array([[0.05, -0.03], [-0.04, 0.02], [0.03, 0.06]])
+    plate = equilateral_triangle(1.0) + np.array([[0.02, 0.01], [-0.03, 0.02], [0.01, -0.04]])
+    return {
+        "five_bar": FiveBar.create(a=(1.0, 0.8), l=(1.1, 0.9), m=(1.2, 1.0)),
+        "three_rrr": ThreeRRR.from_points(base, plate, (0.75, 0.7, 0.65), (0.7, 0.8, 0.72)),
+        "delta": Delta.from_legs(
+            np.radians([3.0, 118.0, 245.0]), (0.21, 0.19, 0.2), (0.05, 0.06, 0.045), (0.36, 0.33, 0.35), (0.82, 0.78, 0.8)
+        ),
+        "three_rpr": ThreeRPR.create(stroke=[0.4, 1.3]),
+        "three_prr": sliders([0.2, 1.5]),  # along the base's sides from A_i (x_ref: 0.41 and 1.32 m)
+        "three_prr/long rods": sliders([1.6, 2.1], m=1.0),  # reach beyond the strokes: the rods' (x_ref: 1.85 m)
+        "legs/arm": describe("planar_pose", [ArmLeg(base=b, platform=c, arm=0.7, rod=0.75) for b, c in zip(base, plate)]),
+        "linear_delta": LinearDelta.create(),
+    }
+
+
+@jax.jit
+def _reachable(mech, x):
+    return jnp.all(jax.vmap(mech.reach_margin)(x) >= 0.0, axis=1)
+
+
+@pytest.mark.parametrize("name", list(_extent_robots()))
+def test_default_extent_holds_every_reachable_position(name, rng):
+    """200 000 random poses in a box a fifth beyond the reach of every leg: every reachable one (each leg's reach margin
+    >= 0) lies inside the window, and the window is no more than three times the
+    reachable positions' spread along each axis (the rods' lengths count: leaving them out, as a window from
+    the strokes alone, puts reachable slider and arm robots' positions outside)."""
+    from scpm.studies.maps import default_extent
+
+    mech = _extent_robots()[name]
+    legs = mech.legs
+    base, plate = np.asarray(legs.base), np.asarray(legs.plate)
+    length = (np.asarray(legs.arm) if hasattr(legs, "arm") else 0.0) + (np.asarray(legs.rod) if hasattr(legs, "rod") else 0.0)
+    stroke = np.asarray(getattr(legs, "stroke", np.zeros((mech.n, 2))))
+    stroke = np.where(np.isfinite(stroke), stroke, 0.0)  # the linear Delta's towers: vertical, no reach across
+    # every reachable platform origin is within this of every base point (numpy, from the geometry)
+    reach = float(np.max(np.abs(stroke)) + np.max(length) + np.max(np.linalg.norm(plate, axis=1)))
+    count = 200_000
+    x = rng.uniform(-1.0, 1.0, (count, mech.n))
+    x[:, :2] = base[:, :2].mean(axis=0) + 1.2 * (np.ptp(base[:, :2], axis=0) / 2 + reach) * x[:, :2]
+    if mech.n == 3 and mech.output.rotates:  # (x, y, phi): turned by up to 1 rad
+        x[:, 2] = rng.uniform(-1.0, 1.0, count)
+    if name == "delta":  # below the base, within the legs' reach
+        x[:, 2] = rng.uniform(-1.2, 0.0, count)
+    if name == "linear_delta":  # along the towers
+        x[:, 2] = rng.uniform(-0.2, 1.0, count)
+    inside = x[np.asarray(_reachable(mech, jnp.asarray(x)))][:, :2]
+    assert len(inside) > 100, f"{name}: too few reachable samples ({len(inside)})"
+    xmin, xmax, ymin, ymax = default_extent(mech)
+    assert np.all((inside[:, 0] >= xmin) & (inside[:, 0] <= xmax) & (inside[:, 1] >= ymin) & (inside[:, 1] <= ymax)), name
+    spread = np.ptp(inside, axis=0)
+    print(
+        f"\n  {name}: window {xmax - xmin:.3f} x {ymax - ymin:.3f} m, reachable samples span {spread[0]:.3f} x {spread[1]:.3f} m"
+    )
+    assert xmax - xmin <= 3.0 * spread[0] and ymax - ymin <= 3.0 * spread[1]
+
+
+def test_default_extent_refuses_a_mechanism_not_built_from_legs(five_bar):
+    from scpm.errors import ArgumentError
+    from scpm.mechanisms.base import Mechanism
+    from scpm.studies.maps import default_extent
+
+    class Bare(Mechanism):  # the protocol only, no legs
+        pass
+
+    Bare.__abstractmethods__ = frozenset()
+    with pytest.raises(ArgumentError, match="^mech: a Bare is not built from legs"):
+        default_extent(Bare())

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from scpm.io.fields import no_unknown_keys, number, numbers, positive
-from scpm.io.scenario import build_section, dynamics_from_table, motion_from_table
-from scpm.mechanisms import MECHANISMS
+from scpm.io.scenario import MECHANISM_KINDS, build_section, dynamics_from_table, motion_from_table
 from scpm.paths import PATHS
 from scpm.pipeline import ScenarioError
 from scpm.sc.events import EventOptions
@@ -66,7 +65,9 @@ class RunSetup:
             if not isinstance(tables.get(section), dict):
                 raise ScenarioError(f"{section}: missing table [{section}]")
         mech_key = _key(tables["mechanism"])
-        mechanism = self._cached(("mechanism", mech_key), lambda: build_section("mechanism", tables["mechanism"], MECHANISMS))
+        mechanism = self._cached(
+            ("mechanism", mech_key), lambda: build_section("mechanism", tables["mechanism"], MECHANISM_KINDS)
+        )
         path = self._cached(("path", _key(tables["path"])), lambda: build_section("path", tables["path"], PATHS))
         if path.dim != mechanism.n:
             raise ScenarioError(f"path: a {path.dim}-D path for a mechanism with {mechanism.n} output coordinates")

@@ -1,4 +1,4 @@
-"""Mechanism families: the shared protocol and one module per family."""
+"""Mechanism families: the shared protocol and one module per family, every one built from legs."""
 
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.delta import Delta

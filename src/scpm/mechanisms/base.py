@@ -22,6 +22,8 @@ import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
+from scpm.errors import ArgumentError
+
 
 class Mechanism(abc.ABC):
     """Protocol of a parallel manipulator with one active joint per sub-chain.
@@ -140,7 +142,7 @@ class Mechanism(abc.ABC):
 
     @abc.abstractmethod
     def validate(self) -> None:
-        """Raise ``ValueError("field: reason")`` for non-physical parameters."""
+        """Raise :class:`scpm.errors.ArgumentError` ("field: reason") for non-physical parameters."""
 
     # -- actuators: what theta_a and tau measure -----------------------------------------
     @property
@@ -244,11 +246,11 @@ def check_positive_lengths(name: str, values: ArrayLike, count: int) -> None:
     """Shared parameter check: ``count`` finite, strictly positive lengths."""
     arr = np.asarray(values, dtype=float)  # NumPy: no compiled dispatch for a check
     if arr.shape != (count,):
-        raise ValueError(f"{name}: expected {count} values, got shape {tuple(arr.shape)}")
+        raise ArgumentError(f"{name}: expected {count} values, got shape {tuple(arr.shape)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name}: lengths must be finite numbers, got {arr.tolist()}")
+        raise ArgumentError(f"{name}: lengths must be finite numbers, got {arr.tolist()}")
     if not np.all(arr > 0):
-        raise ValueError(f"{name}: lengths must be positive, got {arr.tolist()}")
+        raise ArgumentError(f"{name}: lengths must be positive, got {arr.tolist()}")
 
 
 def positive_scalar(name: str, value) -> float:

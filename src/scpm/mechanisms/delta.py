@@ -24,8 +24,10 @@ K_i = (|P_i - A_i|^2 + l_i^2 - m_i^2) / (2 l_i), so theta_i = -gamma_i - w_i alp
 gamma_i = atan2(p_Z, p_X), alpha_i = arccos(K_i / rho_i), rho_i = |(p_X, p_Z)|. Working
 mode w_i = sign(((B_i - A_i) x (P_i - A_i)) . axis_i): +1 is the usual elbow-out
 branch (the arm reaches P_i by turning further down), -1 the elbow-in one.
-reach_margin = 1 - (K_i / rho_i)^2. The HEXA has the same legs: closure, inverse kinematics
-and working modes are ``scpm.mechanisms.arm_rod.ArmRodLegs``.
+reach_margin = 1 - (K_i / rho_i)^2. The robot is built from legs
+(:mod:`scpm.mechanisms.legs.arm`, on ``SPATIAL_POINT``), as the HEXA is: the closure, the
+inverse kinematics, the passive joints, the sub-chains and the direct kinematics (Newton
+from a nearby guess) are the leg builder's.
 
 Passive joints, per leg [psi_1, psi_2] (n_p = 6, rad): the forearm's direction
 u_i = (P_i - B_i) / m_i in the arm frame R_arm = R_z(phi_i) R_y(theta_i),
@@ -51,71 +53,30 @@ import numpy as np
 from jax import Array
 from jax.typing import ArrayLike
 
-from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
-from scpm.mechanisms.arm_rod import ArmRodLegs
-from scpm.mechanisms.base import Mechanism, check_positive_lengths, cos_sin, positive_scalar
-from scpm.mechanisms.inertia import DynamicParameters
-from scpm.se3 import newton_direct_kinematics
+from scpm.errors import ArgumentError
+from scpm.mechanisms.base import check_positive_lengths, positive_scalar
+from scpm.mechanisms.inertia import DynamicParameters, check_masses
+from scpm.mechanisms.legs.arm import ArmRobot, arm_legs
+from scpm.mechanisms.legs.outputs import SPATIAL_POINT
+from scpm.mechanisms.legs.robot import one_number
 
 LEG_ANGLES = np.radians([0.0, 120.0, 240.0])
 """Default polar angles phi_i of the three legs [rad]."""
 
 
-def rot_z(angle: Array) -> Array:
-    """R_z(angle), shape (3, 3)."""
-    c, s = cos_sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([c, -s, zero]), jnp.stack([s, c, zero]), jnp.stack([zero, zero, one])])
-
-
-def rot_y(angle: Array) -> Array:
-    """R_y(angle), shape (3, 3): R_y e_x = (cos, 0, -sin)."""
-    c, s = cos_sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([c, zero, s]), jnp.stack([zero, one, zero]), jnp.stack([-s, zero, c])])
-
-
-def rot_x(angle: Array) -> Array:
-    """R_x(angle), shape (3, 3)."""
-    c, s = cos_sin(angle)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    return jnp.stack([jnp.stack([one, zero, zero]), jnp.stack([zero, c, -s]), jnp.stack([zero, s, c])])
-
-
-def direction_angles(d_arm: Array) -> tuple[Array, Array]:
-    """(psi_1, psi_2) with R_y(psi_1) R_z(psi_2) e_x = d_arm / |d_arm|; d_arm shape (..., 3)."""
-    psi_1 = jnp.arctan2(-d_arm[..., 2], d_arm[..., 0])
-    psi_2 = jnp.arctan2(d_arm[..., 1], jnp.sqrt(d_arm[..., 0] ** 2 + d_arm[..., 2] ** 2))
-    return psi_1, psi_2
-
-
 @pytree_dataclass
-class Delta(ArmRodLegs, Mechanism):
+class Delta(ArmRobot):
     """Delta robot with three revolute actuators and a translating platform, x = (x, y, z) [m].
 
-    Parameters
-    ----------
-    angle : Array, shape (3,)
-        Polar angle phi_i of each leg's plane [rad].
-    base_radius : Array, shape (3,)
-        r_b per leg: A_i = R_z(phi_i) (r_b, 0, 0) [m].
-    platform_radius : Array, shape (3,)
-        r_p per leg: e_i = R_z(phi_i) (r_p, 0, 0) [m].
-    l : Array, shape (3,)
-        Arm lengths |A_i B_i| [m].
-    m : Array, shape (3,)
-        Forearm (parallelogram rod) lengths |B_i P_i| [m].
-
-    See the module docstring for frames, working modes and passive joints.
+    Build it with :meth:`create` (the symmetric Delta) or :meth:`from_legs`. The legs' values
+    read back as ``angle`` (phi_i, (3,) [rad]), ``base_radius`` and ``platform_radius``
+    (r_b and r_p per leg, (3,) [m]), ``l`` (arms |A_i B_i|) and ``m`` (forearms, the
+    parallelogram rods |B_i P_i|) (3,) [m]. See the module docstring for frames, working
+    modes and passive joints.
     """
 
-    angle: Array
-    base_radius: Array
-    platform_radius: Array
-    l: Array
-    m: Array
-
+    output: ClassVar = SPATIAL_POINT
     n: ClassVar[int] = 3
     k: ClassVar[int] = 3
     n_p: ClassVar[int] = 6
@@ -138,100 +99,34 @@ class Delta(ArmRodLegs, Mechanism):
 
     @classmethod
     def from_legs(cls, angle, base_radius, platform_radius, l, m) -> Delta:
-        """Any leg layout: per-leg angle [rad] and radii, arm and forearm lengths [m], each (3,)."""
+        """Any leg layout: per-leg angle [rad] and radii, arm and forearm lengths [m], each (3,);
+        :class:`scpm.errors.ArgumentError` naming the argument."""
         ang = np.asarray(angle, dtype=float)
         if ang.shape != (3,) or not np.all(np.isfinite(ang)):
-            raise ValueError(f"angle: expected 3 finite angles [rad], got {np.asarray(angle).tolist()}")
+            raise ArgumentError(f"angle: expected 3 finite angles [rad], got {np.asarray(angle).tolist()}")
         for name, value in (("base_radius", base_radius), ("platform_radius", platform_radius), ("l", l), ("m", m)):
             check_positive_lengths(name, value, 3)
-        return cls(
-            angle=device_array(ang),
-            base_radius=device_array(base_radius, dtype=float),
-            platform_radius=device_array(platform_radius, dtype=float),
-            l=device_array(l, dtype=float),
-            m=device_array(m, dtype=float),
-        )
+        radial = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(3)])  # R_z(phi_i) e_x
+        axes = np.column_stack([-np.sin(ang), np.cos(ang), np.zeros(3)])  # the actuator axes R_z(phi_i) e_y
+        base = np.asarray(base_radius, dtype=float)[:, None] * radial
+        plate = np.asarray(platform_radius, dtype=float)[:, None] * radial
+        # A translating platform has no platform joint: the offsets S_i are unused (I).
+        return cls(legs=arm_legs(base, radial, plate, l, m, np.tile(np.eye(3), (3, 1, 1)), axes=axes))
 
-    def validate(self) -> None:
-        for name in ("base_radius", "platform_radius", "l", "m"):
-            check_positive_lengths(name, getattr(self, name), 3)
+    @property
+    def angle(self) -> Array:
+        """Polar angle phi_i of each leg's plane, shape (3,) [rad]."""
+        return jnp.arctan2(self.legs.outward[:, 1], self.legs.outward[:, 0])
 
-    # -- geometry ---------------------------------------------------------------
-    def _radial(self) -> Array:
-        """R_z(phi_i) e_x, shape (3, 3)."""
-        c, s = cos_sin(self.angle)
-        return jnp.stack([c, s, jnp.zeros_like(c)], axis=-1)
+    @property
+    def base_radius(self) -> Array:
+        """r_b per leg, shape (3,) [m]: A_i = R_z(phi_i) (r_b, 0, 0)."""
+        return jnp.linalg.norm(self.legs.base, axis=1)
 
-    def _axes(self) -> Array:
-        """Actuator axes R_z(phi_i) e_y, shape (3, 3)."""
-        c, s = cos_sin(self.angle)
-        return jnp.stack([-s, c, jnp.zeros_like(c)], axis=-1)
-
-    def base_points(self) -> Array:
-        """A_i, shape (3, 3) [m]."""
-        return self.base_radius[:, None] * self._radial()
-
-    def platform_points(self, x: Array) -> Array:
-        """P_i = x + e_i, shape (3, 3) [m]."""
-        return x[None, :] + self.platform_radius[:, None] * self._radial()
-
-    def leg_axes(self) -> tuple[Array, Array, Array, Array]:
-        """A_i, the radial w_i = R_z(phi_i) e_x, the actuator axis R_z(phi_i) e_y and e_z; each (3, 3)."""
-        return self.base_points(), self._radial(), self._axes(), jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0]), (3, 3))
-
-    # -- Mechanism protocol: constraint, reach_margin, inverse_kinematics, working_mode from ArmRodLegs
-    def direct_kinematics(self, theta_a: Array, x_guess: Array, iterations: int = 30) -> tuple[Array, Array]:
-        """Platform position from the active joints, by Newton from a nearby guess.
-
-        Returns x (3,) [m] and the closure residual max_i |f_i| [m^2] there; see
-        :func:`scpm.se3.newton_direct_kinematics`.
-        """
-        return newton_direct_kinematics(self, theta_a, x_guess, iterations)
-
-    def arm_rotations(self, theta_a: Array) -> Array:
-        """R_arm,i = R_z(phi_i) R_y(theta_i), shape (3, 3, 3)."""
-        return jnp.stack([rot_z(self.angle[i]) @ rot_y(theta_a[i]) for i in range(3)])
-
-    def passive_joints(self, x: Array, theta_a: Array) -> Array:
-        rod = self.platform_points(x) - self.elbows(theta_a)
-        in_arm = jnp.einsum("iba,ib->ia", self.arm_rotations(theta_a), rod)  # R_arm^T rod
-        psi_1, psi_2 = direction_angles(in_arm)
-        return jnp.stack([psi_1, psi_2], axis=1).ravel()
-
-    # -- sub-chains, for the dynamics (section 4) --------------------------------
-    def _forearm_rotation(self, i: int, phi_i: Array) -> Array:
-        return rot_z(self.angle[i]) @ rot_y(phi_i[0] + phi_i[1]) @ rot_z(phi_i[2])
-
-    def sub_chain_closure(self, i: int, x: Array, phi_i: Array) -> Array:
-        """[f_i, (R_dist e_y) . (P_i - B_i), (R_dist e_z) . (P_i - B_i)] of leg i, shape (3,).
-
-        phi_i = [theta_ai, psi_1, psi_2]. Rows 1 and 2 vanish when P_i lies on the
-        forearm's axis R_dist e_x; on the closure J_pp = [[0, -m_i], [m_i cos psi_2, 0]].
-        """
-        origins, rotations = self.link_frames(i, phi_i)
-        rod = self.platform_points(x)[i] - origins[1]
-        return jnp.stack([jnp.sum(rod**2) - self.m[i] ** 2, rotations[2][:, 1] @ rod, rotations[2][:, 2] @ rod])
-
-    def sub_chain_output(self, i: int, phi_i: Array) -> Array:
-        """Platform position through leg i: B_i + m_i R_dist e_x - e_i; shape (3,)."""
-        origins, rotations = self.link_frames(i, phi_i)
-        return origins[2] + self.m[i] * rotations[2][:, 0] - self.platform_radius[i] * self._radial()[i]
-
-    def link_frames(self, i: int, phi_i: Array) -> tuple[Array, Array]:
-        """Arm at A_i (R_arm), the elbow's hinge link and the forearm at B_i (R_dist); x axes along the links.
-
-        Returns origins (3, 3) [m] and rotations (3, 3, 3).
-        """
-        arm = rot_z(self.angle[i]) @ rot_y(phi_i[0])
-        hinge = rot_z(self.angle[i]) @ rot_y(phi_i[0] + phi_i[1])
-        forearm = hinge @ rot_z(phi_i[2])
-        base = self.base_points()[i]
-        elbow = base + self.l[i] * arm[:, 0]
-        return jnp.stack([base, elbow, elbow]), jnp.stack([arm, hinge, forearm])
-
-    def output_frame(self, x: Array) -> tuple[Array, Array]:
-        """The platform translates: origin x, rotation I."""
-        return x, jnp.eye(3, dtype=x.dtype)
+    @property
+    def platform_radius(self) -> Array:
+        """r_p per leg, shape (3,) [m]: P_i = x + R_z(phi_i) (r_p, 0, 0)."""
+        return jnp.linalg.norm(self.legs.plate, axis=1)
 
     def dynamic_parameters(
         self,
@@ -264,23 +159,28 @@ class Delta(ArmRodLegs, Mechanism):
             Split the platform between the legs, eq. (16); by default it has an
             equation of its own.
         """
-        return self._arm_rod_parameters(
-            arm_masses, arm_inertias, rod_masses, rod_inertias, platform_mass, None, gravity, distribute_output
+        return self._dynamic_parameters(
+            bodies=slender_links(self, arm_masses, arm_inertias, rod_masses, rod_inertias),
+            platform_mass=one_number("platform_mass", platform_mass),
+            platform_inertia=(0.0, 0.0, 0.0),  # it translates: no role
+            platform_com=None,
+            gravity=gravity,
+            distribute_output=distribute_output,
         )
 
     def link_polylines(self, x: ArrayLike, theta_a: ArrayLike) -> list[np.ndarray]:
         """Base and platform triangles, and per leg the arm A_i B_i and the parallelogram's two rods; (points, 3) [m]."""
         # NumPy: drawing runs outside compiled code, where eager jnp calls are slow.
-        angle, r_b, r_p = (np.asarray(v) for v in (self.angle, self.base_radius, self.platform_radius))
-        l, x, theta_a = np.asarray(self.l), np.asarray(x, dtype=float), np.asarray(theta_a, dtype=float)
-        radial = np.stack([np.cos(angle), np.sin(angle), np.zeros(3)], axis=-1)
-        axes = np.stack([-np.sin(angle), np.cos(angle), np.zeros(3)], axis=-1)
-        base = r_b[:, None] * radial
-        platform = x[None, :] + r_p[:, None] * radial
-        elbows = base + l[:, None] * (np.cos(theta_a)[:, None] * radial - np.sin(theta_a)[:, None] * np.array([0.0, 0.0, 1.0]))
+        base, plate, outward, tangent = (
+            np.asarray(v) for v in (self.legs.base, self.legs.plate, self.legs.outward, self.legs.tangent)
+        )
+        l, x, theta_a = np.asarray(self.legs.arm), np.asarray(x, dtype=float), np.asarray(theta_a, dtype=float)
+        platform = x[None, :] + plate
+        elbows = base + l[:, None] * (np.cos(theta_a)[:, None] * outward + np.sin(theta_a)[:, None] * tangent)
         closed = [0, 1, 2, 0]
         lines = [base[closed], platform[closed]]
-        half = 0.4 * r_p[:, None] * axes  # half-width of each parallelogram, for the drawing only
+        axes = np.cross(outward, tangent)  # u_i = w_i x t_i
+        half = 0.4 * np.linalg.norm(plate, axis=1)[:, None] * axes  # half-width of each parallelogram, for the drawing only
         for i in range(3):
             lines.append(np.stack([base[i], elbows[i]]))
             lines.append(
@@ -291,4 +191,25 @@ class Delta(ArmRodLegs, Mechanism):
         return lines
 
 
-__all__ = ["Delta", "LEG_ANGLES", "direction_angles", "rot_x", "rot_y", "rot_z"]
+def slender_links(robot: ArmRobot, arm_masses, arm_inertias, rod_masses, rod_inertias):
+    """Uniform slender arms and rods of a spatial robot of arm legs, centres of mass at mid-length: masses
+    [kg], moments of inertia about them across the link [kg m^2], n values each."""
+    values = {
+        name: check_masses(name, value, robot.n)
+        for name, value in (
+            ("arm_masses", arm_masses),
+            ("arm_inertias", arm_inertias),
+            ("rod_masses", rod_masses),
+            ("rod_inertias", rod_inertias),
+        )
+    }
+    return robot.leg.bodies(
+        robot.output,
+        robot.legs,
+        arm_com=0.5 * np.asarray(robot.legs.arm),
+        rod_com=0.5 * np.asarray(robot.legs.rod),
+        **values,
+    )
+
+
+__all__ = ["LEG_ANGLES", "Delta", "slender_links"]

@@ -20,6 +20,7 @@ import numpy as np
 from jax import Array
 
 from scpm._pytree import pytree_dataclass, static_field
+from scpm.errors import ArgumentError
 
 
 @pytree_dataclass
@@ -88,12 +89,12 @@ class DynamicParameters:
 
 
 def check_masses(field: str, values, count: int | None = None) -> np.ndarray:
-    """Finite, non-negative masses or inertias; raises ValueError naming the field."""
+    """Finite, non-negative masses or inertias; raises ArgumentError naming the field."""
     arr = np.asarray(values, dtype=float)
     if count is not None and arr.shape != (count,):
-        raise ValueError(f"{field}: expected {count} values, got shape {tuple(arr.shape)}")
+        raise ArgumentError(f"{field}: expected {count} values, got shape {tuple(arr.shape)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field}: must be finite numbers, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: must be finite numbers, got {arr.tolist()}")
     if not np.all(arr >= 0):
-        raise ValueError(f"{field}: must be non-negative, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: must be non-negative, got {arr.tolist()}")
     return arr

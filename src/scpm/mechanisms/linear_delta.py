@@ -49,6 +49,7 @@ from typing import ClassVar
 import numpy as np
 
 from scpm._pytree import pytree_dataclass
+from scpm.errors import ArgumentError
 from scpm.mechanisms.base import positive_scalar
 from scpm.mechanisms.delta import LEG_ANGLES
 from scpm.mechanisms.inertia import DynamicParameters
@@ -108,7 +109,7 @@ class LinearDelta(LegRobot):
         r_b = positive_scalar("tower_radius", tower_radius)
         r_p = positive_scalar("platform_radius", platform_radius)
         if r_p >= r_b:
-            raise ValueError(f"platform_radius: must be smaller than tower_radius ({r_b} m), got {r_p} m")
+            raise ArgumentError(f"platform_radius: must be smaller than tower_radius ({r_b} m), got {r_p} m")
         return cls.from_legs(*tower_layout(r_b, r_p), m)
 
     @classmethod

@@ -24,6 +24,7 @@ from scpm.dynamics.analysis import trajectory_dynamics
 from scpm.dynamics.reduced import ILL_CONDITIONED
 from scpm.dynamics.singular_limit import TorqueVerdict
 from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.mechanisms import FiveBar
 from scpm.pipeline import Scenario, ScenarioError, run_scenario
 from scpm.reproduce.claims import DK_KINDS, Claim, angle_distance, direction_reversals, sign_changes
 from scpm.sc.events import Event
@@ -240,8 +241,10 @@ def _blowup(event: Event) -> str:
 
 def _elbows(run: ExampleRun, event: Event) -> np.ndarray:
     """Five-bar elbow positions B_i at an event, shape (2, 2) [m]."""
-    lines = run.scenario.mechanism.link_polylines(event.x, event.theta_a)
-    return np.stack([lines[1 + i][1] for i in range(2)])
+    mech = run.scenario.mechanism
+    if not isinstance(mech, FiveBar):
+        raise TypeError(f"the elbows of a five-bar, not of a {type(mech).__name__}")
+    return np.asarray(mech.elbows(event.theta_a))
 
 
 def _chattering(zoom: Zoom) -> tuple[int, int]:

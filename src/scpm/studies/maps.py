@@ -28,7 +28,9 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._linalg import symmetric_eigen
+from scpm.errors import ArgumentError
 from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.legs.robot import LegRobot
 from scpm.sc.nullspace import output_jacobian
 
 
@@ -265,33 +267,43 @@ def trajectory_working_modes(mech: Mechanism, x, theta_a) -> np.ndarray:
 
 
 def default_extent(mech: Mechanism) -> tuple[float, float, float, float]:
-    """(xmin, xmax, ymin, ymax) [m] that holds every reachable output point, with a 5 % margin.
+    """(xmin, xmax, ymin, ymax) [m] that holds every reachable output position, with a 5 % margin.
 
-    Legs of arms and rods reach l + m from their base joint. A leg of actuated length
-    reaches its longest stroke rho_max [m] (a length, not an angle: ``mech.legs.stroke``);
-    without a stroke limit every pose is reachable, and the window spans the base's own
-    size (its diameter) around it. The platform attachments add their distance from the
-    platform origin.
+    Each leg keeps its platform attachment P_i within a box (its leg type's ``reach_box``:
+    A_i -+ (l_i + m_i) for an arm and its rod, the slider's travel along its axis widened by
+    the rod, A_i -+ rho_max for a leg of actuated length), and the platform origin lies within
+    |c_i| of P_i (at P_i - c_i for a platform that only translates). A reachable pose is
+    within reach of every leg, so the window is where the legs' boxes overlap. A coordinate
+    that no leg bounds (leg lengths or sliders without a stroke limit) spans the size of the
+    base (its diameter) beyond the base points; where the boxes do not overlap, so that no
+    pose is reachable, the window is their union.
+
+    Raises
+    ------
+    ArgumentError
+        For a mechanism not built from legs (:class:`scpm.mechanisms.legs.LegRobot`), whose
+        reach is unknown here: give the extent.
     """
-    leaves = {name: np.asarray(getattr(mech, name)) for name in ("a", "l", "m", "base", "plate") if hasattr(mech, name)}
-    legs = getattr(mech, "legs", None)
-    if legs is not None and hasattr(legs, "base"):
-        leaves["base"], leaves["plate"] = np.asarray(legs.base)[:, :2], np.asarray(legs.plate)
-    if hasattr(mech, "base_points"):
-        base = np.asarray(mech.base_points())
+    if not isinstance(mech, LegRobot):
+        raise ArgumentError(f"mech: a {type(mech).__name__} is not built from legs, so its reach is unknown; give the extent")
+    lo, hi = mech.leg.reach_box(mech.output, mech.legs)
+    plate = np.asarray(mech.legs.plate)
+    if mech.output.rotates:
+        radius = np.linalg.norm(plate, axis=1)[:, None]
+        lo, hi = lo - radius, hi + radius
     else:
-        base = leaves.get("base", np.zeros((1, 2)))
-    reach = leaves.get("l", np.zeros(1)).max() + leaves.get("m", np.zeros(1)).max()
-    if legs is not None and hasattr(legs, "base"):
-        stroke = getattr(legs, "stroke", None)
-        longest = np.asarray(stroke)[:, 1].max() if stroke is not None else np.inf
-        size = np.linalg.norm(base[:, None, :] - base[None, :, :], axis=-1).max()
-        reach += longest if np.isfinite(longest) else size
-    if "plate" in leaves:
-        reach += np.linalg.norm(leaves["plate"], axis=1).max()
-    lo, hi = base.min(axis=0) - reach, base.max(axis=0) + reach
-    pad = 0.05 * (hi - lo)
-    return float(lo[0] - pad[0]), float(hi[0] + pad[0]), float(lo[1] - pad[1]), float(hi[1] + pad[1])
+        lo, hi = lo - plate, hi - plate
+    lo, hi = lo[:, :2], hi[:, :2]
+    low, high = lo.max(axis=0), hi.min(axis=0)
+    if np.any(low > high):
+        low, high = lo.min(axis=0), hi.max(axis=0)
+    base = np.asarray(mech.legs.base)[:, :2]
+    size = np.linalg.norm(base[:, None, :] - base[None, :, :], axis=-1).max()
+    margin = (size if size > 0 else 1.0) + np.linalg.norm(plate, axis=1).max()
+    low = np.where(np.isfinite(low), low, base.min(axis=0) - margin)
+    high = np.where(np.isfinite(high), high, np.maximum(base.max(axis=0), low) + margin)
+    pad = 0.05 * (high - low)
+    return float(low[0] - pad[0]), float(high[0] + pad[0]), float(low[1] - pad[1]), float(high[1] + pad[1])
 
 
 def zero_crossings(values: np.ndarray, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:

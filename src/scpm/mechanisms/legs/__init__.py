@@ -9,21 +9,26 @@ f_i depends on that joint alone. A leg-built robot is described, not hand-writte
   universal joint in space) and the *platform joint* between the leg and the platform
   (a revolute for a planar pose, a spherical joint for a spatial one, none for a point
   that only translates);
-* a **leg type** (``length``: the prismatic leg length, RPR / UPS; ``slider``: an actuated
-  slider on a fixed axis and a rod of fixed length, PRR / the linear Delta's): per leg, the
-  closure row, the inverse kinematics, the reach margin, the working mode, the passive
-  joints, the serial chain's link frames and closure (11), the bodies on its links, each
-  written for one leg and one output kind;
+* a **leg type**, one actuated joint and a passive distance constraint to the platform:
+  ``length`` (the prismatic leg length, RPR / UPS), ``slider`` (an actuated slider on a
+  fixed axis and a rod of fixed length, PRR / the linear Delta's) and ``arm`` (an actuated
+  revolute arm and a rod of fixed length, RR / R-(SS) / R-U-S: the five-bar's, the 3-RRR's,
+  the Delta's and the HEXA's). Per leg, each gives the closure row, the inverse kinematics,
+  the reach margin, the working mode, the passive joints, the serial chain's link frames
+  and closure (11), the bodies on its links and the box of its reach, each written for one
+  leg and one output kind;
 * the **robot** (``robot.LegRobot``): the Mechanism protocol from those two, every
   per-leg quantity as one ``jax.vmap`` over the leg arrays.
 
-A new leg type (a revolute arm and a rod of fixed length, say) is one more class with the
-methods of :class:`length.LegLength`, reusing the output kinds' joints.
-``arm`` is that one (RR / R-U-S: an actuated revolute arm, a rod to the platform), and
-``classic`` builds the five-bar, the 3-RRR, the Delta and the HEXA from it.
+Every leg-built robot of scpm is a LegRobot: the five-bar, 3-RRR, Delta and HEXA
+(``scpm.mechanisms.five_bar`` ... ``hexa``, on ``arm.ArmRobot``), the 3-RPR and the
+Gough-Stewart platform (leg lengths), the 3-PRR and the linear Delta (sliders), and the
+robots of a description (``described``, a scenario's ``kind = "legs"``). A new leg type is
+one more class with the methods of :class:`length.LegLength`, reusing the output kinds'
+joints.
 """
 
-from scpm.mechanisms.legs.arm import ARM_ROD, ArmLegs, ArmRod
+from scpm.mechanisms.legs.arm import ARM_ROD, ArmLegs, ArmRobot, ArmRod
 from scpm.mechanisms.legs.length import LEG_LENGTH, LegLength, LengthLegs
 from scpm.mechanisms.legs.outputs import (
     PLANAR_POINT,
@@ -41,6 +46,7 @@ from scpm.mechanisms.legs.slider import SLIDER_ROD, SliderLegs, SliderRod
 __all__ = [
     "ARM_ROD",
     "ArmLegs",
+    "ArmRobot",
     "ArmRod",
     "LEG_LENGTH",
     "PLANAR_POINT",

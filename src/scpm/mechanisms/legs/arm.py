@@ -2,16 +2,34 @@
 
 Leg i turns an arm of length l_i about a fixed hinge axis u_i through the base point A_i;
 its actuated coordinate is the arm angle theta_i [rad] (effort: the torque about u_i
-[N m]). A rod of fixed length m_i joins the arm's tip B_i(theta_i) to the platform
+[N m]). The arm moves in the plane normal to u_i, spanned by its zero direction w_i
+(theta_i = 0) and its tangent t_i = u_i x w_i, the direction in which a positive theta_i
+moves it:
+
+    B_i(theta_i) = A_i + l_i (cos theta_i w_i + sin theta_i t_i)   [m].
+
+In the plane u_i = e_z (t_i is w_i turned by +90 degrees, theta_i counter-clockwise); in
+space, with the leg frame E_i = [w_i, u_i, w_i x u_i], t_i = -(w_i x u_i), so that
+B_i = A_i + l_i E_i R_y(theta_i) e_x. A rod of fixed length m_i joins B_i to the platform
 attachment P_i(x); the closure
 
     f_i = |P_i(x) - B_i(theta_i)|^2 - m_i^2   [m^2]
 
-depends on theta_i alone. The maths of one leg (elbow, closure, closed-form inverse
-kinematics with two working modes, reach margin, working mode) is
-:mod:`scpm.mechanisms.arm_rod`, shared with the hand-written Delta and HEXA; its
-conventions are theirs and the five-bar's and 3-RRR's (working mode +1: the elbow
-counter-clockwise of A_i P_i in the plane, the elbow out in space).
+depends on theta_i alone, so D_theta f is diagonal. Inverse kinematics in closed form, in
+the arm's plane with P_i - A_i = p_w w_i + p_t t_i + (along u_i): f_i = 0 reads
+p_w cos theta + p_t sin theta = K_i, K_i = (|P_i - A_i|^2 + l_i^2 - m_i^2) / (2 l_i), so
+
+    theta_i = atan2(p_t, p_w) + sigma w arccos(K_i / rho_i),   rho_i = |(p_w, p_t)|,
+
+for working mode w = +-1 (``reach_margin`` = 1 - (K_i / rho_i)^2, >= 0 where the rod
+reaches). sigma fixes which branch is +1 (``mode_sense``): in the plane sigma = +1, the
+elbow counter-clockwise of the line A_i P_i (the five-bar's and the 3-RRR's convention); in
+space sigma = -1, the arm turned back about u_i from A_i P_i, the elbow-out branch of an arm
+hanging below its axis (the Delta's and the HEXA's). ``working_mode`` gives w from
+(x, theta_i): the sign of -sigma ((B_i - A_i) x (P_i - A_i)) . u_i, +1 where zero.
+
+The five-bar, the 3-RRR, the Delta and the HEXA are robots of these legs (:class:`ArmRobot`);
+they differ in the platform and in the passive joints at the rod's ends.
 
 The arm's frame at theta_i = 0 is F_i (``frame``): in the plane the angle of its zero
 direction w_i [rad]; in space the matrix [w_i, u_i, w_i x u_i]. The arm link's rotation is
@@ -40,28 +58,28 @@ universal joint's lock (rod along the hinge axis) and the spherical joint's
 
 from __future__ import annotations
 
+from functools import partial
+from typing import ClassVar
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
+from jax.typing import ArrayLike
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
-from scpm.mechanisms.arm_rod import (
-    arm_closure,
-    arm_direction,
-    arm_inverse_kinematics,
-    arm_plane,
-    arm_reach_margin,
-    arm_rod_bodies,
-    arm_working_mode,
-    elbow_points,
-    mode_sense,
-    planar_arm_direction,
-)
-from scpm.mechanisms.base import check_positive_lengths, cos_sin, cos_sin_once
-from scpm.mechanisms.delta import rot_y
-from scpm.mechanisms.inertia import ChainBodies
+from scpm.errors import ArgumentError
+from scpm.mechanisms.base import check_positive_lengths, cos_sin, cos_sin_once, slender_inertia
+from scpm.mechanisms.inertia import ChainBodies, check_masses
 from scpm.mechanisms.legs.length import per_leg
+from scpm.mechanisms.legs.outputs import rot_y
+from scpm.mechanisms.legs.robot import LegRobot
+
+
+def mode_sense(dim: int) -> float:
+    """sigma of the module docstring: +1 in the plane (dim 2), -1 in space (dim 3)."""
+    return 1.0 if dim == 2 else -1.0
 
 
 @pytree_dataclass
@@ -112,10 +130,10 @@ def _unit_rows(field: str, values, n: int, dim: int) -> np.ndarray:
     if arr.shape == (n * dim,):
         arr = arr.reshape(n, dim)
     if arr.shape != (n, dim) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field}: expected {n} finite directions, shape ({n}, {dim}), got {np.asarray(values).tolist()}")
+        raise ArgumentError(f"{field}: expected {n} finite directions, shape ({n}, {dim}), got {np.asarray(values).tolist()}")
     norms = np.linalg.norm(arr, axis=1)
     if np.any(norms <= 1e-12):
-        raise ValueError(f"{field}: direction {int(np.argmax(norms <= 1e-12)) + 1} has zero length, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: direction {int(np.argmax(norms <= 1e-12)) + 1} has zero length, got {arr.tolist()}")
     return arr / norms[:, None]
 
 
@@ -151,35 +169,61 @@ class ArmRod:
         return 0, output.direction_dof
 
     # -- closure and inverse kinematics (one leg) -----------------------------------------
-    def _plane(self, leg: ArmLegs) -> tuple[Array, Array, Array]:
-        return leg.base, leg.outward, leg.tangent
-
     def _direction(self, output, leg: ArmLegs, theta: Array, cos_sin=cos_sin) -> Array:
-        """The arm's unit direction at theta_i, shape (d,)."""
+        """The arm's unit direction cos theta w + sin theta t at theta_i, shape (d,).
+
+        ``cos_sin``: :func:`scpm.mechanisms.base.cos_sin`, or ``cos_sin_once`` in closures that
+        compiled loops evaluate many times.
+        """
         if output.dim == 2:
-            return planar_arm_direction(leg.frame, theta, cos_sin)
-        return arm_direction(leg.outward, leg.tangent, theta, cos_sin)
+            # One angle sum, (cos, sin)(F + theta), where the general form takes four products and two
+            # sums: the SC flow's RK4 step evaluates the closure many times, and the five-bar's step
+            # is a few hundred ns.
+            return jnp.stack(cos_sin(leg.frame + theta))
+        c, s = cos_sin(theta)
+        return c * leg.outward + s * leg.tangent
 
     def elbow(self, output, leg: ArmLegs, theta: Array) -> Array:
-        """B_i(theta_i), shape (d,) [m]."""
-        return elbow_points(leg.base, leg.arm, self._direction(output, leg, theta))
+        """B_i(theta_i) = A_i + l_i (arm direction), shape (d,) [m]."""
+        return leg.base + leg.arm * self._direction(output, leg, theta)
 
     def closure(self, output, leg: ArmLegs, point: Array, theta: Array) -> Array:
+        """f_i = |P_i - B_i(theta_i)|^2 - m_i^2 [m^2]."""
         # cos_sin_once: the SC flow evaluates this closure several times per RK4 step, where XLA
         # would otherwise compute the (cos, sin) pair once per consumer (scpm.mechanisms.base).
-        return arm_closure(leg.base, leg.arm, leg.rod, point, self._direction(output, leg, theta, cos_sin_once))
+        rod = point - (leg.base + leg.arm * self._direction(output, leg, theta, cos_sin_once))
+        return jnp.sum(rod**2) - leg.rod**2
+
+    def _plane(self, leg: ArmLegs, point: Array) -> tuple[Array, Array, Array]:
+        """(p_w, p_t, K_i / rho_i): P_i - A_i in the arm's plane [m] and the cosine of the arm's angle
+        from the line to P_i's projection (module docstring)."""
+        d = point - leg.base
+        p_w, p_t = jnp.sum(d * leg.outward), jnp.sum(d * leg.tangent)
+        # P on the hinge axis (rho = 0) is reachable only when l = m, at any theta; the floor keeps
+        # the ratio finite there (theta = atan2(0, 0) +- pi / 2).
+        rho = jnp.maximum(jnp.sqrt(p_w**2 + p_t**2), jnp.finfo(d.dtype).tiny ** 0.25)
+        k = (jnp.sum(d**2) + leg.arm**2 - leg.rod**2) / (2.0 * leg.arm)
+        return p_w, p_t, k / rho
 
     def inverse_kinematics(self, output, leg: ArmLegs, point: Array, working_mode: Array) -> Array:
-        """theta_i [rad] of the working mode's branch; meaningless out of reach (see ``reach_margin``)."""
-        p_w, p_t, ratio = arm_plane(*self._plane(leg), leg.arm, leg.rod, point)
-        return arm_inverse_kinematics(p_w, p_t, ratio, working_mode, mode_sense(output.dim))
+        """theta_i = atan2(p_t, p_w) + sigma w arccos(K_i / rho_i) [rad] of the working mode's branch;
+        meaningless out of reach (the ratio clipped; see ``reach_margin``)."""
+        p_w, p_t, ratio = self._plane(leg, point)
+        sense = mode_sense(output.dim) * jnp.sign(working_mode)
+        return jnp.arctan2(p_t, p_w) + sense * jnp.arccos(jnp.clip(ratio, -1.0, 1.0))
 
     def reach_margin(self, output, leg: ArmLegs, point: Array) -> Array:
-        """1 - (K_i / rho_i)^2 (dimensionless): >= 0 where the rod reaches P_i, 0 at the leg's IK singularity."""
-        return arm_reach_margin(arm_plane(*self._plane(leg), leg.arm, leg.rod, point)[2])
+        """1 - (K_i / rho_i)^2 (dimensionless): >= 0 where the rod reaches P_i, 0 with arm and rod aligned
+        (the leg's IK singularity)."""
+        return 1.0 - self._plane(leg, point)[2] ** 2
 
     def working_mode(self, output, leg: ArmLegs, point: Array, theta: Array) -> Array:
-        return arm_working_mode(*self._plane(leg), point, *cos_sin(theta), mode_sense(output.dim))
+        """w = sign(-sigma ((B_i - A_i) x (P_i - A_i)) . u_i), +1 where zero; shape (), int."""
+        d = point - leg.base
+        c, s = cos_sin(theta)
+        # (B - A) x (P - A) . u = l (cos theta p_t - sin theta p_w): the arm and P in the (w, t) plane.
+        cross = c * jnp.sum(d * leg.tangent) - s * jnp.sum(d * leg.outward)
+        return jnp.where(-mode_sense(output.dim) * cross >= 0.0, 1, -1)
 
     def arm_rotation(self, output, leg: ArmLegs, theta: Array) -> Array:
         """The arm link's rotation: F_i + theta_i (angle [rad]) or F_i R_y(theta_i) (3, 3)."""
@@ -200,8 +244,11 @@ class ArmRod:
         """(arm rotation, B_i, the direction joint's links, P_i through the chain, the platform joint's links)."""
         theta, direction, platform = self._split(output, phi)
         arm = self.arm_rotation(output, leg, theta)
-        joint = self.elbow(output, leg, theta)
-        links = output.direction_rotations(arm, direction)
+        joint = leg.base + leg.arm * output.axis(arm)  # B_i along the arm link's x axis
+        # The direction joint's first axis is the arm's hinge (the arm frame's z in the plane, y in space), so
+        # its first link turns by theta_i + a_1 from F_i: one rotation, not the arm's times the joint's, which
+        # the torques' derivatives would carry through every link above it.
+        links = output.direction_rotations(leg.frame, jnp.asarray(direction).at[0].add(theta))
         tip = joint + leg.rod * output.axis(links[-1])
         return arm, joint, links, tip, output.platform_rotations(links[-1], platform, leg.offset)
 
@@ -234,23 +281,23 @@ class ArmRod:
 
     # -- building (NumPy, at create) --------------------------------------------------------
     def validate(self, output, legs: ArmLegs) -> None:
-        """The per-leg values beyond the attachments; ValueError naming the field."""
+        """The per-leg values beyond the attachments; ArgumentError naming the field."""
         n = len(np.asarray(legs.base))
         check_positive_lengths("l", np.asarray(legs.arm), n)
         check_positive_lengths("m", np.asarray(legs.rod), n)
         outward, tangent = np.asarray(legs.outward), np.asarray(legs.tangent)
         for field, value in (("outward", outward), ("tangent", tangent)):
             if value.shape != (n, output.dim) or not np.allclose(np.linalg.norm(value, axis=1), 1.0, rtol=0, atol=1e-9):
-                raise ValueError(f"{field}: expected {n} unit vectors, shape ({n}, {output.dim}), got {value.tolist()}")
+                raise ArgumentError(f"{field}: expected {n} unit vectors, shape ({n}, {output.dim}), got {value.tolist()}")
         if not np.allclose(np.sum(outward * tangent, axis=1), 0.0, rtol=0, atol=1e-9):
-            raise ValueError("tangent: each arm's tangent must be perpendicular to its zero direction (outward)")
+            raise ArgumentError("tangent: each arm's tangent must be perpendicular to its zero direction (outward)")
         frame = np.asarray(legs.frame)
         # the frame's x axis is w_i; in space its z axis w_i x u_i is -t_i (in the plane t_i follows from w_i)
         axes = [(np.column_stack([np.cos(frame), np.sin(frame)]), outward)]
         if output.dim == 3:
             axes = [(frame[:, :, 0], outward), (-frame[:, :, 2], tangent)]
         if not all(np.allclose(a, b, rtol=0, atol=1e-9) for a, b in axes):
-            raise ValueError("frame: each arm's frame must have its x axis along outward (and, in space, -z along tangent)")
+            raise ArgumentError("frame: each arm's frame must have its x axis along outward (and, in space, -z along tangent)")
 
     def build(self, output, base: np.ndarray, outward, plate: np.ndarray, arms, rods, x_ref: np.ndarray, *, axes=None) -> ArmLegs:
         """Leg arrays with the platform joints' offsets fixed so that their angles are zero at x_ref, the arms
@@ -269,29 +316,20 @@ class ArmRod:
         axes : array_like, shape (n, 3), space only
             u_i, the hinge axes (normalised here), perpendicular to w_i; in the plane u_i = e_z.
 
-        ValueError naming the field for an impossible description, or ``m`` where a leg cannot
+        ArgumentError naming the field for an impossible description, or ``m`` where a leg cannot
         reach its platform point at x_ref (a turning platform's; a point output's x_ref is unused).
         """
         n = len(base)
         w = _unit_rows("outward", outward, n, output.dim)
         u = None if output.dim == 2 else _unit_rows("axes", axes, n, 3)
         if u is not None and not np.allclose(np.sum(u * w, axis=1), 0.0, rtol=0, atol=1e-9):
-            raise ValueError("outward: each arm's zero direction must be perpendicular to its hinge axis")
+            raise ArgumentError("outward: each arm's zero direction must be perpendicular to its hinge axis")
         arm, rod = np.asarray(per_leg(arms, n), dtype=float), np.asarray(per_leg(rods, n), dtype=float)
         check_positive_lengths("l", arm, n)
         check_positive_lengths("m", rod, n)
         frame, tangent = arm_frames(w, u)
         offset = self._reference_offsets(output, base, w, tangent, frame, plate, arm, rod, x_ref)
-        return ArmLegs(
-            base=device_array(base),
-            outward=device_array(w),
-            tangent=device_array(tangent),
-            frame=device_array(frame),
-            plate=device_array(plate),
-            arm=device_array(arm),
-            rod=device_array(rod),
-            offset=device_array(offset),
-        )
+        return arm_legs(base, w, plate, arm, rod, offset, axes=u)
 
     def _reference_offsets(self, output, base, outward, tangent, frame, plate, arm, rod, x_ref) -> np.ndarray:
         """S_i that zero the platform joints' angles at x_ref with every arm in working mode +1; NumPy.
@@ -306,7 +344,7 @@ class ArmRod:
         ratio = (np.sum(d**2, axis=1) + arm**2 - rod**2) / (2.0 * arm * np.maximum(np.hypot(p_w, p_t), 1e-300))
         if np.any(np.abs(ratio) > 1.0):
             i = int(np.argmax(np.abs(ratio) > 1.0))
-            raise ValueError(
+            raise ArgumentError(
                 f"m: leg {i + 1}'s arm and rod ({arm[i]:.6g} m, {rod[i]:.6g} m) cannot reach the reference pose "
                 f"x = {(np.round(x_ref, 6) + 0.0).tolist()}"
             )
@@ -355,7 +393,7 @@ class ArmRod:
         masses [kg]; centre-of-mass distances [m], the arm's from A_i along the arm, the rod's from B_i along
         the rod; moments of inertia about the centre of mass across the link [kg m^2] (slender in space: none
         about the link's own axis). Each one number for every leg or n numbers."""
-        arm, rod = np.asarray(legs.arm), np.asarray(legs.rod)
+        arm = np.asarray(legs.arm)
         n = len(arm)
         values = {
             name: per_leg(value, n)
@@ -371,17 +409,99 @@ class ArmRod:
         for name in ("arm_com", "rod_com"):
             com = np.asarray(values[name], dtype=float)
             if com.shape != (n,) or not np.all(np.isfinite(com)):
-                raise ValueError(f"{name}: expected one or {n} finite distances [m], got {np.asarray(values[name]).tolist()}")
-        return arm_rod_bodies(
-            arm,
-            rod,
-            dim=output.dim,
-            rod_link=self.body_links(output)[1],
-            elbow_masses=None if elbow_masses is None else per_leg(elbow_masses, n),
-            **values,
+                raise ArgumentError(f"{name}: expected one or {n} finite distances [m], got {np.asarray(values[name]).tolist()}")
+        masses = {
+            name: check_masses(name, values[name], n) for name in ("arm_masses", "arm_inertias", "rod_masses", "rod_inertias")
+        }
+        along = lambda distance: np.pad(np.asarray(distance, dtype=float)[:, None], ((0, 0), (0, output.dim - 1)))  # noqa: E731
+        mass = [masses["arm_masses"], masses["rod_masses"]]
+        offset = [along(values["arm_com"]), along(values["rod_com"])]
+        inertia = [masses["arm_inertias"], masses["rod_inertias"]]
+        link: tuple[int, ...] = self.body_links(output)
+        if elbow_masses is not None:
+            mass.insert(0, check_masses("elbow_masses", per_leg(elbow_masses, n), n))
+            offset.insert(0, along(arm))  # at B_i, on the arm
+            inertia.insert(0, np.zeros(n))
+            link = (0, *link)
+        inertias = np.stack(inertia, axis=1)
+        return ChainBodies(
+            mass=device_array(np.stack(mass, axis=1)),
+            offset=device_array(np.stack(offset, axis=1)),
+            inertia=device_array(inertias if output.dim == 2 else slender_inertia(inertias)),
+            link=link,
         )
+
+    def reach_box(self, output, legs: ArmLegs) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (n, d) [m]: the axis-aligned box around each leg's reach, A_i -+ (l_i + m_i),
+        which holds every position of its platform attachment P_i; NumPy."""
+        base, reach = np.asarray(legs.base), np.asarray(legs.arm) + np.asarray(legs.rod)
+        return base - reach[:, None], base + reach[:, None]
 
 
 ARM_ROD = ArmRod()
 
-__all__ = ["ARM_ROD", "ArmLegs", "ArmRod", "arm_frames"]
+
+def arm_legs(base, outward, plate, arm, rod, offset, *, axes=None) -> ArmLegs:
+    """:class:`ArmLegs` from NumPy values with the platform joints' offsets S_i given (``ArmRod.build``
+    derives them from a reference pose instead).
+
+    Parameters
+    ----------
+    base, plate : array_like, shape (n, d)
+        A_i [m]; c_i in the platform frame [m].
+    outward : array_like, shape (n, d)
+        w_i, unit.
+    arm, rod : array_like, shape (n,)
+        l_i and m_i [m].
+    offset : array_like, shape (n,) planar [rad] or (n, 3, 3)
+        S_i.
+    axes : array_like, shape (n, 3), space only
+        u_i, unit, perpendicular to w_i.
+    """
+    w = np.asarray(outward, dtype=float)
+    frame, tangent = arm_frames(w, None if axes is None else np.asarray(axes, dtype=float))
+    return ArmLegs(
+        base=device_array(base, dtype=float),
+        outward=device_array(w),
+        tangent=device_array(tangent),
+        frame=device_array(frame),
+        plate=device_array(plate, dtype=float),
+        arm=device_array(arm, dtype=float),
+        rod=device_array(rod, dtype=float),
+        offset=device_array(offset, dtype=float),
+    )
+
+
+@pytree_dataclass
+class ArmRobot(LegRobot):
+    """A robot of arm-and-rod legs (the five-bar, the 3-RRR, the Delta, the HEXA): :class:`LegRobot` with the
+    legs' values under the names of the papers' figures, and the elbows."""
+
+    leg: ClassVar = ARM_ROD
+
+    @property
+    def l(self) -> Array:  # noqa: E743  (the paper's symbol)
+        """Arm lengths l_i, shape (n,) [m]."""
+        return self.legs.arm
+
+    @property
+    def m(self) -> Array:
+        """Rod lengths m_i, shape (n,) [m]."""
+        return self.legs.rod
+
+    @property
+    def base(self) -> Array:
+        """The arms' hinges A_i in the base frame, shape (n, d) [m]."""
+        return self.legs.base
+
+    @property
+    def plate(self) -> Array:
+        """The rods' platform attachments c_i in the platform frame, shape (n, d) [m]."""
+        return self.legs.plate
+
+    def elbows(self, theta_a: ArrayLike) -> Array:
+        """The arms' tips B_i(theta_ai), shape (n, d) [m]; theta_a shape (n,) [rad]."""
+        return jax.vmap(partial(ARM_ROD.elbow, self.output))(self.legs, jnp.asarray(theta_a))
+
+
+__all__ = ["ARM_ROD", "ArmLegs", "ArmRobot", "ArmRod", "arm_frames", "arm_legs", "mode_sense"]

@@ -1,9 +1,8 @@
 """Robots described by data: an output kind and a list of legs of one type, no Python class per robot.
 
 ``describe("planar_pose", [LengthLeg(base=..., platform=...), ...])`` builds the same
-:class:`scpm.mechanisms.legs.robot.LegRobot` that a hand-written robot (``ThreeRPR``,
-``ThreePRR``; the five-bar, 3-RRR, Delta and HEXA of :mod:`scpm.mechanisms.legs.classic`)
-is, from plain numbers; a scenario file's ``[mechanism] kind = "legs"``
+:class:`scpm.mechanisms.legs.robot.LegRobot` that a built-in robot (``ThreeRPR``,
+``ThreePRR``, ``FiveBar``, ``ThreeRRR``, ``Delta``, ``Hexa``, ...) is, from plain numbers; a scenario file's ``[mechanism] kind = "legs"``
 (:mod:`scpm.io.legs_file`) calls it. The pieces:
 
 * ``OUTPUTS``: the output kinds by name (``planar_point``, ``planar_pose``,
@@ -24,7 +23,7 @@ is, from plain numbers; a scenario file's ``[mechanism] kind = "legs"``
   below it (as the HEXA's). An arm's direction joint is seen from the arm: only its
   platform joint reads zero there.
 
-Every problem is a ``ValueError`` whose message starts with the field: ``output``,
+Every problem is an :class:`scpm.errors.ArgumentError` (a ``ValueError``) whose message starts with the field: ``output``,
 ``reference_pose``, ``leg`` (the list: its length, the legs' type, what two legs do
 together) or ``leg[i].key`` for leg i's value, legs numbered from 1 as in every message
 of scpm about legs. Units: SI, positions in m.
@@ -41,6 +40,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from scpm._pytree import pytree_dataclass
+from scpm.errors import ArgumentError
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.mechanisms.legs.arm import ARM_ROD
 from scpm.mechanisms.legs.length import LEG_LENGTH
@@ -83,25 +83,25 @@ def leg_field(i: int, key: str) -> str:
 
 
 def check_point(field: str, value, output_name: str) -> np.ndarray:
-    """One finite point of the output's dimension, shape (d,) [m]; ValueError naming ``field``."""
+    """One finite point of the output's dimension, shape (d,) [m]; ArgumentError naming ``field``."""
     dim = OUTPUTS[output_name].dim
     arr = np.asarray(value, dtype=float)
     names = "(x, y)" if dim == 2 else "(x, y, z)"
     if arr.shape != (dim,):
-        raise ValueError(f"{field}: expected {dim} coordinates {names} for a {output_name} robot, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: expected {dim} coordinates {names} for a {output_name} robot, got {arr.tolist()}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field}: coordinates must be finite numbers, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: coordinates must be finite numbers, got {arr.tolist()}")
     return arr
 
 
 def _length(field: str, value, why: str) -> float:
-    """One link length > 0 [m] from a number or a one-element list; ValueError naming ``field``, saying
+    """One link length > 0 [m] from a number or a one-element list; ArgumentError naming ``field``, saying
     ``why`` a zero length cannot be."""
     arr = np.atleast_1d(np.asarray(value, dtype=float))
     if arr.shape != (1,) or not np.isfinite(arr[0]):
-        raise ValueError(f"{field}: expected one finite number [m], got {np.asarray(value).tolist()}")
+        raise ArgumentError(f"{field}: expected one finite number [m], got {np.asarray(value).tolist()}")
     if arr[0] <= 0.0:
-        raise ValueError(f"{field}: must be positive [m], got {arr[0]} ({why})")
+        raise ArgumentError(f"{field}: must be positive [m], got {arr[0]} ({why})")
     return float(arr[0])
 
 
@@ -146,7 +146,7 @@ class LegDescription:
     @classmethod
     def build(cls, output_name: str, legs: Sequence[Any], base: np.ndarray, plate: np.ndarray, x_ref: np.ndarray) -> Any:
         """The leg arrays (leading axis n) from the legs with their checked points A_i and c_i, both (n, d)
-        [m], at the reference pose x_ref; ValueError naming the field."""
+        [m], at the reference pose x_ref; ArgumentError naming the field."""
         raise NotImplementedError
 
 
@@ -181,7 +181,7 @@ class DescribedRobot(LegRobot):
         if not self.output.rotates:
             for key in ("platform_inertia", "platform_com"):
                 if given[key] is not None:
-                    raise ValueError(f"{key}: a {self.output_name} platform only translates, so it takes none")
+                    raise ArgumentError(f"{key}: a {self.output_name} platform only translates, so it takes none")
         defaults = {**self._body_defaults(), "gravity": _GRAVITY[self.output.dim]}
         if not self.output.rotates:
             defaults["platform_inertia"] = np.zeros(1 if self.output.dim == 2 else 3)
@@ -319,7 +319,7 @@ class DescribedSliderRobot(DescribedRobot):
 class DescribedArmRobot(DescribedRobot):
     """Arm-and-rod legs (RR / R-(SS) / R-U-S): the dynamic parameters of the built-in robot of its output kind,
     the five-bar's (planar point), the 3-RRR's (planar pose), the Delta's (spatial point) or the HEXA's
-    (spatial pose; :mod:`scpm.mechanisms.legs.classic`), under one set of keywords."""
+    (spatial pose), under one set of keywords."""
 
     body_defaults: ClassVar[dict[Any, dict[str, Any]]] = {
         # By output kind, not by dimension; None: no elbow masses, the links' centres of mass at mid-length.
@@ -499,7 +499,7 @@ class SliderLeg(LegDescription):
         for i, leg in enumerate(legs):
             axis = check_point(leg_field(i, "axis"), leg.axis, output_name)
             if np.linalg.norm(axis) <= 1e-12:
-                raise ValueError(
+                raise ArgumentError(
                     f"{leg_field(i, 'axis')}: a zero direction: the slider would not move, so its position would not enter the leg's closure"
                 )
             axes.append(axis)
@@ -570,7 +570,7 @@ class ArmLeg(LegDescription):
             return ARM_ROD.build(output, base, outward, plate, arms, rods, x_ref, axes=spatial_axes)
         except ValueError as exc:
             if str(exc).startswith("m: "):  # out of reach at x_ref: a default pose may not suit the robot
-                raise ValueError(f"{exc}; reference_pose sets another") from None
+                raise ArgumentError(f"{exc}; reference_pose sets another") from None
             raise
 
 
@@ -579,12 +579,12 @@ LEG_TYPES: dict[str, type[LegDescription]] = {"length": LengthLeg, "slider": Sli
 
 
 def _stroke(field: str, value) -> np.ndarray:
-    """[rho_min, rho_max] [m] of one leg, [0, inf] for None; ValueError naming ``field``."""
+    """[rho_min, rho_max] [m] of one leg, [0, inf] for None; ArgumentError naming ``field``."""
     if value is None:
         return np.array([0.0, np.inf])
     arr = np.asarray(value, dtype=float)
     if arr.shape != (2,) or np.any(np.isnan(arr)) or not np.isfinite(arr[0]) or not (0.0 <= arr[0] < arr[1]):
-        raise ValueError(
+        raise ArgumentError(
             f"{field}: expected [rho_min, rho_max] with 0 <= rho_min < rho_max [m], got {np.asarray(value).tolist()}"
         )
     return arr
@@ -592,33 +592,33 @@ def _stroke(field: str, value) -> np.ndarray:
 
 def _slider_stroke(field: str, value) -> np.ndarray:
     """[[rho_min, rho_max]] [m] of one slider, shape (1, 2), [-inf, inf] for None (either end may be negative
-    or infinite: a position along the axis); ValueError naming ``field``."""
+    or infinite: a position along the axis); ArgumentError naming ``field``."""
     if value is None:
         return check_slider_stroke(None, 1)
     arr = np.asarray(value, dtype=float)
     if arr.shape != (2,) or np.any(np.isnan(arr)) or not arr[0] < arr[1]:
-        raise ValueError(f"{field}: expected [rho_min, rho_max] with rho_min < rho_max [m], got {np.asarray(value).tolist()}")
+        raise ArgumentError(f"{field}: expected [rho_min, rho_max] with rho_min < rho_max [m], got {np.asarray(value).tolist()}")
     return arr[None, :]
 
 
 def _hinge_axis(i: int, value, output_name: str) -> np.ndarray:
-    """Leg i's unit hinge axis u_i, shape (3,) (e_z in the plane, where a leg gives none); ValueError naming the field."""
+    """Leg i's unit hinge axis u_i, shape (3,) (e_z in the plane, where a leg gives none); ArgumentError naming the field."""
     field = leg_field(i, "axis")
     if OUTPUTS[output_name].dim == 2:
         if value is not None:
-            raise ValueError(f"{field}: a planar arm turns about the plane's normal, so it takes no axis")
+            raise ArgumentError(f"{field}: a planar arm turns about the plane's normal, so it takes no axis")
         return np.array([0.0, 0.0, 1.0])
     if value is None:
-        raise ValueError(f"{field}: missing key (an arm leg of a {output_name} robot needs its hinge axis)")
+        raise ArgumentError(f"{field}: missing key (an arm leg of a {output_name} robot needs its hinge axis)")
     axis = check_point(field, value, output_name)
     if np.linalg.norm(axis) <= 1e-12:
-        raise ValueError(f"{field}: a zero direction: the arm would have no hinge axis to turn about")
+        raise ArgumentError(f"{field}: a zero direction: the arm would have no hinge axis to turn about")
     return axis / np.linalg.norm(axis)
 
 
 def _arm_zero(i: int, value, axis: np.ndarray, output_name: str) -> np.ndarray:
     """Leg i's w_i, the unit arm direction at theta_i = 0, shape (d,), :class:`ArmLeg`'s default for None;
-    ValueError naming the field."""
+    ArgumentError naming the field."""
     field = leg_field(i, "outward")
     dim = OUTPUTS[output_name].dim
     if value is None:
@@ -626,18 +626,18 @@ def _arm_zero(i: int, value, axis: np.ndarray, output_name: str) -> np.ndarray:
             return np.array([1.0, 0.0])
         horizontal = np.cross(axis, [0.0, 0.0, 1.0])
         if np.linalg.norm(horizontal) <= 1e-9:
-            raise ValueError(
+            raise ArgumentError(
                 f"{field}: missing key (the hinge axis {leg_field(i, 'axis')} is vertical, so the default, "
                 "the horizontal u x e_z, does not exist)"
             )
         return horizontal / np.linalg.norm(horizontal)
     w = check_point(field, value, output_name)
     if np.linalg.norm(w) <= 1e-12:
-        raise ValueError(f"{field}: a zero direction: the arm's angle would have no zero")
+        raise ArgumentError(f"{field}: a zero direction: the arm's angle would have no zero")
     w = w / np.linalg.norm(w)
     if dim == 3 and abs(w @ axis) > 1e-9:
         angle = np.degrees(np.arccos(np.clip(w @ axis, -1.0, 1.0)))
-        raise ValueError(
+        raise ArgumentError(
             f"{field}: must be perpendicular to the hinge axis {leg_field(i, 'axis')} (the arm turns across it), "
             f"got {angle:.6g} degrees from it"
         )
@@ -650,7 +650,7 @@ def _check_distinct_arms(output, base, axes, outward, plate, arms, rods, *, tol:
     n = len(base)
     scale = max(np.ptp(base, axis=0).max(), np.ptp(plate, axis=0).max(), arms.max(), rods.max(), 1.0)
     if output.rotates and np.ptp(plate, axis=0).max() <= tol * scale:
-        raise ValueError(f"platform_points: all {n} points coincide, so no rod can turn the platform")
+        raise ArgumentError(f"platform_points: all {n} points coincide, so no rod can turn the platform")
     # A leg keeps P_i within its rod of its arm's tip; a point output only sees where A_i - c_i lies.
     origins = base if output.rotates else base - plate
     frames = outward if axes is None else np.concatenate([axes, outward], axis=1)
@@ -663,7 +663,7 @@ def _check_distinct_arms(output, base, axes, outward, plate, arms, rods, *, tol:
                 and abs(rods[i] - rods[j]) <= tol * scale
                 and (not output.rotates or np.abs(plate[i] - plate[j]).max() <= tol * scale)
             ):
-                raise ValueError(
+                raise ArgumentError(
                     f"base_points: legs {i + 1} and {j + 1} are the same arm, rod and platform point (one constraint twice)"
                 )
 
@@ -676,13 +676,13 @@ def _check_spheres(output, base: np.ndarray, plate: np.ndarray, x_ref: np.ndarra
     for i in range(len(base)):
         for j in range(i + 1, len(base)):
             if np.abs(centres[i] - centres[j]).max() <= tol * scale:
-                raise ValueError(
+                raise ArgumentError(
                     f"leg.platform: legs {i + 1} and {j + 1} have one centre A - c, so they constrain the point alike"
                 )
     lengths = np.linalg.norm(output.numpy_points(x_ref, plate) - base, axis=1)
     if np.any(lengths <= tol * scale):
         leg = int(np.argmax(lengths <= tol * scale)) + 1
-        raise ValueError(f"leg.platform: leg {leg} has zero length at the reference pose x = {x_ref.round(6).tolist()}")
+        raise ArgumentError(f"leg.platform: leg {leg} has zero length at the reference pose x = {x_ref.round(6).tolist()}")
 
 
 def reference_x(output_name: str, base: np.ndarray, plate: np.ndarray, given=None) -> np.ndarray:
@@ -702,7 +702,7 @@ def reference_x(output_name: str, base: np.ndarray, plate: np.ndarray, given=Non
     arr = np.asarray(given, dtype=float)
     if arr.shape != (sizes[output_name],) or not np.all(np.isfinite(arr)):
         what = "[p, rotation vector]" if output_name == "spatial_pose" else "coordinates"
-        raise ValueError(
+        raise ArgumentError(
             f"reference_pose: expected {sizes[output_name]} finite numbers ({what}) for a {output_name} robot, got {np.asarray(given).tolist()}"
         )
     if output_name == "spatial_pose":
@@ -749,23 +749,23 @@ def describe(output: str, legs: Sequence[LegDescription], *, reference_pose=None
 
     Raises
     ------
-    ValueError
+    ArgumentError
         A message that starts with the field (module docstring).
     """
     if output not in OUTPUTS:
-        raise ValueError(f"output: unknown output {output!r} (known: {', '.join(OUTPUTS)})")
+        raise ArgumentError(f"output: unknown output {output!r} (known: {', '.join(OUTPUTS)})")
     kind = OUTPUTS[output]
     legs = list(legs)
     if len(legs) != kind.n:
-        raise ValueError(f"leg: a {output} robot has {kind.n} legs (one per degree of freedom of its output), got {len(legs)}")
+        raise ArgumentError(f"leg: a {output} robot has {kind.n} legs (one per degree of freedom of its output), got {len(legs)}")
     type_names = {cls: name for name, cls in LEG_TYPES.items()}
     for i, leg in enumerate(legs):
         if type(leg) not in type_names:
-            raise ValueError(
+            raise ArgumentError(
                 f"leg[{i + 1}]: expected a leg description ({', '.join(cls.__name__ for cls in LEG_TYPES.values())}), got {leg!r}"
             )
         if type(leg) is not type(legs[0]):
-            raise ValueError(
+            raise ArgumentError(
                 f"leg[{i + 1}]: a {type(leg).__name__}, but leg[1] is a {type(legs[0]).__name__}: all legs of one robot are of one type"
             )
     leg_type = type(legs[0])
@@ -780,7 +780,7 @@ def describe(output: str, legs: Sequence[LegDescription], *, reference_pose=None
     except ValueError as exc:
         field, _, reason = str(exc).partition(": ")
         if field in _FIELDS:  # the leg builder's robot-level field, for what two legs (or all) do together
-            raise ValueError(f"{_FIELDS[field]}: {reason}") from None
+            raise ArgumentError(f"{_FIELDS[field]}: {reason}") from None
         raise
     return robot_class(output, type_names[leg_type])(legs=arrays)
 

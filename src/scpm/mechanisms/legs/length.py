@@ -37,6 +37,7 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
+from scpm.errors import ArgumentError
 from scpm.mechanisms.base import slender_inertia
 from scpm.mechanisms.inertia import ChainBodies, check_masses
 
@@ -67,7 +68,7 @@ class LengthLegs:
 
 
 def check_stroke(stroke, n: int) -> np.ndarray:
-    """(n, 2) stroke limits from None, one pair or one pair per leg [m]; ValueError naming ``stroke``."""
+    """(n, 2) stroke limits from None, one pair or one pair per leg [m]; ArgumentError naming ``stroke``."""
     if stroke is None:
         return np.tile([0.0, np.inf], (n, 1))
     arr = np.asarray(stroke, dtype=float)
@@ -76,11 +77,13 @@ def check_stroke(stroke, n: int) -> np.ndarray:
     elif arr.shape == (2 * n,):
         arr = arr.reshape(n, 2)
     if arr.shape != (n, 2):
-        raise ValueError(f"stroke: expected [rho_min, rho_max] or one such pair per leg ({n}, 2), got shape {np.shape(stroke)}")
+        raise ArgumentError(
+            f"stroke: expected [rho_min, rho_max] or one such pair per leg ({n}, 2), got shape {np.shape(stroke)}"
+        )
     if np.any(np.isnan(arr)) or not np.all(np.isfinite(arr[:, 0])):
-        raise ValueError(f"stroke: rho_min must be finite and no limit NaN, got {arr.tolist()}")
+        raise ArgumentError(f"stroke: rho_min must be finite and no limit NaN, got {arr.tolist()}")
     if not (np.all(arr[:, 0] >= 0.0) and np.all(arr[:, 1] > arr[:, 0])):
-        raise ValueError(f"stroke: expected 0 <= rho_min < rho_max per leg [m], got {arr.tolist()}")
+        raise ArgumentError(f"stroke: expected 0 <= rho_min < rho_max per leg [m], got {arr.tolist()}")
     return arr
 
 
@@ -170,7 +173,7 @@ class LegLength(PrismaticLeg):
 
     # -- building (NumPy, at create) --------------------------------------------------------
     def validate(self, output, legs: LengthLegs) -> None:
-        """The per-leg values beyond the attachments; ValueError naming the field."""
+        """The per-leg values beyond the attachments; ArgumentError naming the field."""
         check_stroke(np.asarray(legs.stroke), len(np.asarray(legs.base)))
 
     def build(self, output, base: np.ndarray, plate: np.ndarray, x_ref: np.ndarray, stroke) -> LengthLegs:
@@ -184,6 +187,12 @@ class LegLength(PrismaticLeg):
             offset=device_array(offset),
             stroke=device_array(check_stroke(stroke, len(base))),
         )
+
+    def reach_box(self, output, legs: LengthLegs) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (n, d) [m]: the axis-aligned box A_i -+ rho_max around each leg's reach, which holds
+        every position of its platform attachment P_i; -+inf without a stroke limit; NumPy."""
+        base, longest = np.asarray(legs.base), np.asarray(legs.stroke)[:, 1]
+        return base - longest[:, None], base + longest[:, None]
 
     def polylines(self, output, legs: LengthLegs, points: np.ndarray, theta_a: np.ndarray) -> list[np.ndarray]:
         """Per leg [A_i, A_i + rho_i e_i] (= P_i on the closure), each (2, d) [m]; NumPy."""

@@ -32,8 +32,36 @@ import numpy as np
 from jax import Array
 
 from scpm.mechanisms.base import cos_sin
-from scpm.mechanisms.delta import direction_angles, rot_x, rot_y, rot_z
 from scpm.se3 import pose_parts, pose_vector, retract_pose, twist_from_rate, vee
+
+
+def rot_x(angle: Array) -> Array:
+    """R_x(angle), shape (3, 3)."""
+    c, s = cos_sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([one, zero, zero]), jnp.stack([zero, c, -s]), jnp.stack([zero, s, c])])
+
+
+def rot_y(angle: Array) -> Array:
+    """R_y(angle), shape (3, 3): R_y e_x = (cos, 0, -sin)."""
+    c, s = cos_sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, zero, s]), jnp.stack([zero, one, zero]), jnp.stack([-s, zero, c])])
+
+
+def rot_z(angle: Array) -> Array:
+    """R_z(angle), shape (3, 3)."""
+    c, s = cos_sin(angle)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    return jnp.stack([jnp.stack([c, -s, zero]), jnp.stack([s, c, zero]), jnp.stack([zero, zero, one])])
+
+
+def direction_angles(d: Array) -> tuple[Array, Array]:
+    """(u_1, u_2) with R_y(u_1) R_z(u_2) e_x = d / |d|, d shape (..., 3): the universal joint's angles
+    that point a link's x axis along d, seen from the joint's fixed frame."""
+    u_1 = jnp.arctan2(-d[..., 2], d[..., 0])
+    u_2 = jnp.arctan2(d[..., 1], jnp.sqrt(d[..., 0] ** 2 + d[..., 2] ** 2))
+    return u_1, u_2
 
 
 def rotate_planar(angle: Array, vector: Array) -> Array:
@@ -342,6 +370,10 @@ __all__ = [
     "SpatialJoints",
     "SpatialPoint",
     "SpatialPose",
+    "direction_angles",
+    "rot_x",
+    "rot_y",
+    "rot_z",
     "rotate_planar",
     "wrap",
     "xyz_angles",

@@ -20,6 +20,7 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
+from scpm.errors import ArgumentError
 from scpm.mechanisms.base import Mechanism
 from scpm.mechanisms.inertia import DynamicParameters, OutputBody, check_masses
 from scpm.se3 import newton_direct_kinematics
@@ -32,9 +33,9 @@ def check_points(field: str, values, n: int, dim: int) -> np.ndarray:
         arr = arr.reshape(n, dim)
     if arr.shape != (n, dim):
         names = "(x, y)" if dim == 2 else "(x, y, z)"
-        raise ValueError(f"{field}: expected {n} points {names}, shape ({n}, {dim}), got shape {np.shape(values)}")
+        raise ArgumentError(f"{field}: expected {n} points {names}, shape ({n}, {dim}), got shape {np.shape(values)}")
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{field}: coordinates must be finite numbers, got {arr.tolist()}")
+        raise ArgumentError(f"{field}: coordinates must be finite numbers, got {arr.tolist()}")
     return arr
 
 
@@ -43,16 +44,16 @@ def check_attachments(output, base: np.ndarray, plate: np.ndarray, x_ref: np.nda
     scale = max(np.ptp(base, axis=0).max(), np.ptp(plate, axis=0).max(), 1.0)
     for field, points in (("base_points", base), ("platform_points", plate)):
         if np.ptp(points, axis=0).max() <= tol * scale:
-            raise ValueError(f"{field}: all {len(points)} points coincide, so every leg's line passes through one point")
+            raise ArgumentError(f"{field}: all {len(points)} points coincide, so every leg's line passes through one point")
     n = len(base)
     for i in range(n):
         for j in range(i + 1, n):
             if np.abs(base[i] - base[j]).max() <= tol * scale and np.abs(plate[i] - plate[j]).max() <= tol * scale:
-                raise ValueError(f"platform_points: legs {i + 1} and {j + 1} join the same two points (one line twice)")
+                raise ArgumentError(f"platform_points: legs {i + 1} and {j + 1} join the same two points (one line twice)")
     lengths = np.linalg.norm(output.numpy_points(x_ref, plate) - base, axis=1)
     if np.any(lengths <= tol * scale):
         leg = int(np.argmax(lengths <= tol * scale)) + 1
-        raise ValueError(f"platform_points: leg {leg} has zero length at the reference pose x = {x_ref.round(6).tolist()}")
+        raise ArgumentError(f"platform_points: leg {leg} has zero length at the reference pose x = {x_ref.round(6).tolist()}")
 
 
 def output_body(output, platform_mass, platform_inertia, platform_com) -> OutputBody:
@@ -63,7 +64,7 @@ def output_body(output, platform_mass, platform_inertia, platform_com) -> Output
     inertia = check_masses("platform_inertia", np.asarray(platform_inertia, dtype=float).reshape(-1), count)
     com = np.zeros(output.dim) if platform_com is None else np.asarray(platform_com, dtype=float)
     if com.shape != (output.dim,) or not np.all(np.isfinite(com)):
-        raise ValueError(f"platform_com: expected {output.dim} finite numbers [m], got {np.asarray(platform_com).tolist()}")
+        raise ArgumentError(f"platform_com: expected {output.dim} finite numbers [m], got {np.asarray(platform_com).tolist()}")
     return OutputBody(
         mass=device_array(mass),
         offset=device_array(com),
@@ -71,10 +72,19 @@ def output_body(output, platform_mass, platform_inertia, platform_com) -> Output
     )
 
 
+def one_number(field: str, value) -> np.ndarray:
+    """One finite, non-negative number (a mass or an inertia), shape (); ArgumentError naming ``field``."""
+    arr = check_masses(field, value)
+    if arr.shape != ():
+        raise ArgumentError(f"{field}: expected one number, got shape {arr.shape}")
+    return arr
+
+
 def check_gravity(gravity, dim: int) -> np.ndarray:
+    """Gravity [m/s^2] in the base frame, ``dim`` finite numbers; ArgumentError naming ``gravity``."""
     g = np.asarray(gravity, dtype=float)
     if g.shape != (dim,) or not np.all(np.isfinite(g)):
-        raise ValueError(f"gravity: expected {dim} finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
+        raise ArgumentError(f"gravity: expected {dim} finite numbers [m/s^2], got {np.asarray(gravity).tolist()}")
     return g
 
 
@@ -199,4 +209,4 @@ class LegRobot(Mechanism):
         )
 
 
-__all__ = ["LegRobot", "check_attachments", "check_gravity", "check_points", "output_body"]
+__all__ = ["LegRobot", "check_attachments", "check_gravity", "check_points", "one_number", "output_body"]

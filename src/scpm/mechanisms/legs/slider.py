@@ -65,6 +65,7 @@ from jax import Array
 
 from scpm._arrays import device_array
 from scpm._pytree import pytree_dataclass
+from scpm.errors import ArgumentError
 from scpm.mechanisms.base import check_positive_lengths, slender_inertia
 from scpm.mechanisms.inertia import ChainBodies, check_masses
 from scpm.mechanisms.legs.length import PrismaticLeg, per_leg
@@ -105,23 +106,23 @@ class SliderLegs:
 
 
 def check_axes(values, n: int, dim: int) -> np.ndarray:
-    """n slider directions (n, dim) or flattened, normalised to unit length; ValueError naming ``axes``."""
+    """n slider directions (n, dim) or flattened, normalised to unit length; ArgumentError naming ``axes``."""
     axes = np.asarray(values, dtype=float)
     if axes.shape == (n * dim,):
         axes = axes.reshape(n, dim)
     if axes.shape != (n, dim):
-        raise ValueError(f"axes: expected {n} slider directions, shape ({n}, {dim}), got shape {np.shape(values)}")
+        raise ArgumentError(f"axes: expected {n} slider directions, shape ({n}, {dim}), got shape {np.shape(values)}")
     if not np.all(np.isfinite(axes)):
-        raise ValueError(f"axes: components must be finite numbers, got {axes.tolist()}")
+        raise ArgumentError(f"axes: components must be finite numbers, got {axes.tolist()}")
     norms = np.linalg.norm(axes, axis=1)
     if np.any(norms <= 1e-12):
-        raise ValueError(f"axes: slider {int(np.argmax(norms <= 1e-12)) + 1}'s direction has zero length, got {axes.tolist()}")
+        raise ArgumentError(f"axes: slider {int(np.argmax(norms <= 1e-12)) + 1}'s direction has zero length, got {axes.tolist()}")
     return axes / norms[:, None]
 
 
 def check_slider_stroke(stroke, n: int) -> np.ndarray:
     """(n, 2) slider travel limits [rho_min, rho_max] [m] from None, one pair or one pair per leg;
-    ValueError naming ``stroke``. rho is a position along the axis from A_i, so either limit may be
+    ArgumentError naming ``stroke``. rho is a position along the axis from A_i, so either limit may be
     negative or infinite ([-inf, inf] for None)."""
     if stroke is None:
         return np.tile([-np.inf, np.inf], (n, 1))
@@ -131,14 +132,16 @@ def check_slider_stroke(stroke, n: int) -> np.ndarray:
     elif arr.shape == (2 * n,):
         arr = arr.reshape(n, 2)
     if arr.shape != (n, 2):
-        raise ValueError(f"stroke: expected [rho_min, rho_max] or one such pair per leg ({n}, 2), got shape {np.shape(stroke)}")
+        raise ArgumentError(
+            f"stroke: expected [rho_min, rho_max] or one such pair per leg ({n}, 2), got shape {np.shape(stroke)}"
+        )
     if np.any(np.isnan(arr)) or not np.all(arr[:, 1] > arr[:, 0]):
-        raise ValueError(f"stroke: expected rho_min < rho_max per slider [m], got {arr.tolist()}")
+        raise ArgumentError(f"stroke: expected rho_min < rho_max per slider [m], got {arr.tolist()}")
     return arr
 
 
 def check_rods(values, n: int) -> np.ndarray:
-    """n rod lengths from one number or n [m]; ValueError naming ``m``."""
+    """n rod lengths from one number or n [m]; ArgumentError naming ``m``."""
     rods = per_leg(values, n)
     check_positive_lengths("m", rods, n)
     return np.asarray(rods, dtype=float)
@@ -146,7 +149,7 @@ def check_rods(values, n: int) -> np.ndarray:
 
 def reference_slider(output, base: np.ndarray, axes: np.ndarray, plate: np.ndarray, rods: np.ndarray, x_ref: np.ndarray):
     """Slider positions rho_i (working mode +1) and rod vectors P_i - B_i at x_ref, (n,) [m] and (n, d) [m];
-    ValueError naming ``m`` where a rod cannot reach its platform point there."""
+    ArgumentError naming ``m`` where a rod cannot reach its platform point there."""
     points = output.numpy_points(x_ref, plate)
     relative = points - base
     along = np.sum(relative * axes, axis=1)
@@ -154,7 +157,7 @@ def reference_slider(output, base: np.ndarray, axes: np.ndarray, plate: np.ndarr
     short = across > rods
     if np.any(short):
         i = int(np.argmax(short))
-        raise ValueError(
+        raise ArgumentError(
             f"m: leg {i + 1}'s rod ({rods[i]:.6g} m) cannot reach the reference pose x = {(np.round(x_ref, 6) + 0.0).tolist()}: "
             f"its platform point lies {across[i]:.6g} m from the slider's axis"
         )
@@ -170,7 +173,7 @@ def check_distinct_legs(
     scale = max(np.ptp(base, axis=0).max(), np.ptp(plate, axis=0).max(), rods.max(), 1.0)
     n = len(base)
     if output.rotates and np.ptp(plate, axis=0).max() <= tol * scale:
-        raise ValueError(f"platform_points: all {n} points coincide, so no rod can turn the platform")
+        raise ArgumentError(f"platform_points: all {n} points coincide, so no rod can turn the platform")
     # A leg constrains P_i = p + R c_i to the tube of radius m_i about its slider's line; a point
     # output only sees the line through A_i - c_i.
     origins = base if output.rotates else base - plate
@@ -183,7 +186,7 @@ def check_distinct_legs(
             )
             same_plate = (not output.rotates) or np.abs(plate[i] - plate[j]).max() <= tol * scale
             if same_line and same_plate and abs(rods[i] - rods[j]) <= tol * scale:
-                raise ValueError(
+                raise ArgumentError(
                     f"axes: legs {i + 1} and {j + 1} are the same slider, rod and platform point (one constraint twice)"
                 )
 
@@ -278,19 +281,19 @@ class SliderRod(PrismaticLeg):
 
     # -- building (NumPy, at create) --------------------------------------------------------
     def validate(self, output, legs: SliderLegs) -> None:
-        """The per-leg values beyond the attachments; ValueError naming the field."""
+        """The per-leg values beyond the attachments; ArgumentError naming the field."""
         n = len(np.asarray(legs.base))
         axes = np.asarray(legs.axis)
         check_axes(axes, n, output.dim)
         if not np.allclose(np.linalg.norm(axes, axis=1), 1.0, rtol=0, atol=1e-12):
-            raise ValueError(f"axes: slider directions must be unit vectors, got {axes.tolist()}")
+            raise ArgumentError(f"axes: slider directions must be unit vectors, got {axes.tolist()}")
         check_rods(np.asarray(legs.rod), n)
         check_slider_stroke(np.asarray(legs.stroke), n)
 
     def build(self, output, base: np.ndarray, axes, plate: np.ndarray, rods, x_ref: np.ndarray, stroke=None) -> SliderLegs:
         """Leg arrays with the passive joints' frames fixed at the reference pose x_ref, the sliders in
         working mode +1 there; ``axes`` normalised; ``stroke`` as :func:`check_slider_stroke` takes it
-        (none by default). ValueError naming the field for an impossible description."""
+        (none by default). ArgumentError naming the field for an impossible description."""
         n = len(base)
         unit = check_axes(axes, n, output.dim)
         rod = check_rods(rods, n)
@@ -308,6 +311,17 @@ class SliderRod(PrismaticLeg):
             frame=device_array(frame),
             offset=device_array(offset),
         )
+
+    def reach_box(self, output, legs: SliderLegs) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi), each (n, d) [m]: the axis-aligned box around each leg's reach, the slider's travel
+        A_i + [rho_min, rho_max] u_i widened by the rod m_i, which holds every position of its platform
+        attachment P_i; -+inf along the axis's components without a stroke limit; NumPy."""
+        base, axis, rod = np.asarray(legs.base), np.asarray(legs.axis), np.asarray(legs.rod)
+        stroke = np.asarray(legs.stroke)
+        # rho u per stroke end; a component of u that is 0 moves nothing, also at an infinite end (0 inf = nan)
+        ends = np.zeros((len(base), 2, base.shape[1]))
+        np.multiply(stroke[:, :, None], axis[:, None, :], out=ends, where=axis[:, None, :] != 0.0)
+        return base + ends.min(axis=1) - rod[:, None], base + ends.max(axis=1) + rod[:, None]
 
     def polylines(self, output, legs: SliderLegs, points: np.ndarray, theta_a: np.ndarray) -> list[np.ndarray]:
         """Per leg [A_i, B_i, B_i + m_i e] with e the unit vector towards P_i (= P_i on the closure): the
