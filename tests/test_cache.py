@@ -111,3 +111,27 @@ def test_functions_with_the_same_arguments_keep_their_own_programs(cache_folder)
     np.testing.assert_array_equal(cube(x), [8.0, 27.0, 64.0])
     np.testing.assert_array_equal(unfused(x), [4.0, 9.0, 16.0])
     assert len(list((cache_folder / "programs").glob("*.bin"))) == 4
+
+
+@pytest.mark.parametrize("enabled", [False, True], ids=["no-cache", "cache"])
+def test_functions_with_compiler_options_nest_in_other_traces(enabled, tmp_path):
+    # jax.jit refuses compiler options on a nested jit: a cached_jit with options called inside
+    # another jit (or vmap) must trace as the plain function, with or without a program cache
+    # (the sweep's batched start states call the IK branches so; a run without the cache, as
+    # from a script or a benchmark, failed there).
+    import jax
+    import jax.numpy as jnp
+
+    previous = _cache.folder()
+    _cache.unload_all()
+    _cache.enable(tmp_path if enabled else None)
+    try:
+        quick = _cache.cached_jit(lambda x: jnp.sin(x) * x, compiler_options={"xla_backend_optimization_level": 0})
+        outer = _cache.cached_jit(lambda xs: jax.vmap(quick)(xs) + 1.0)
+        x = jnp.linspace(0.0, 1.0, 5)
+        np.testing.assert_allclose(outer(x), np.sin(np.asarray(x)) * np.asarray(x) + 1.0, rtol=1e-15)
+        np.testing.assert_allclose(jax.jit(jax.grad(quick))(0.5), np.cos(0.5) * 0.5 + np.sin(0.5), rtol=1e-15)
+        np.testing.assert_allclose(quick(x), np.sin(np.asarray(x)) * np.asarray(x), rtol=1e-15)
+    finally:
+        _cache.enable(previous)
+        _cache.unload_all()

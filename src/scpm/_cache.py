@@ -98,6 +98,11 @@ class _CachedJit(Protocol):
     def __call__(self, *args: Any, **kwargs: Any) -> Any: ...
 
 
+def _traced(args, kwargs) -> bool:
+    """Whether a call's arguments are tracers of an enclosing trace (jit, vmap, grad)."""
+    return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((args, kwargs)))
+
+
 def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_options: dict | None = None):
     """``jax.jit`` whose compiled programs persist across processes once :func:`enable` is called.
 
@@ -139,6 +144,9 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
     @functools.wraps(fn)
     def call(*args, **kwargs):
         if _folder is None:
+            # jax.jit refuses compiler options on a jit nested in another trace
+            if compiler_options is not None and _traced(args, kwargs):
+                return traced(*args, **kwargs)
             return jitted(*args, **kwargs)
         prepared = prepare(args, kwargs)
         if prepared is None:
