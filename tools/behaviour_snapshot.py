@@ -5,8 +5,10 @@
     python tools/behaviour_snapshot.py compare before.npz after.npz
 
 Per scenario: event times, kinds, sources, contacts, torque verdicts and their orders,
-and the torques at every sample. ``compare`` prints the largest differences and exits
-non-zero if any exceeds 1e-12 (relative to the torques' scale for torques).
+the torques at every sample and cond(D_x f). ``compare`` prints the largest differences and
+exits non-zero if an event's kind, source, contact or verdict differs, or an event time or
+a torque differs by more than 1e-12 (s; for torques relative to the run's torque scale, at
+the samples with cond(D_x f) < 1e4, where torques are well-conditioned).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tomllib
 
 import numpy as np
 
@@ -21,20 +24,13 @@ import scpm  # noqa: F401  (float64)
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import run_scenario
 
-SCENARIOS = [
-    "demo",
-    "fig2",
-    "fig3",
-    "fig5",
-    "fig6",
-    "fig8",
-    "plan_fig2",
-    "plan_fig8",
-    "delta_vertical",
-    "plan_delta",
-    "hexa_rotation",
-    "plan_hexa",
-]
+SCENARIOS = sorted(
+    file.stem for file in bundled_scenario("demo").parent.glob("*.toml") if tomllib.loads(file.read_text()).get("mechanism")
+)
+"""Every bundled scenario and plan file (not the sweep files, which have no [mechanism] table)."""
+REGULAR_COND = 1e4
+"""Torques are compared at samples with cond(D_x f) below this: nearer a DK singularity they are
+ill-conditioned, and rounding differences grow with the condition number."""
 TOLERANCE = 1e-12
 
 
@@ -50,7 +46,8 @@ def _snapshot(name: str) -> dict:
         }
         for e in result.events
     ]
-    return {"events": json.dumps(events), "tau": result.arrays.get("tau", np.zeros((0,)))}
+    arrays = result.arrays
+    return {"events": json.dumps(events), "tau": arrays.get("tau", np.zeros((0,))), "cond": arrays.get("cond_dk", np.zeros((0,)))}
 
 
 def write(file: str, names: list[str]) -> None:
@@ -59,6 +56,7 @@ def write(file: str, names: list[str]) -> None:
         snap = _snapshot(name)
         arrays[f"{name}/events"] = np.array(snap["events"])
         arrays[f"{name}/tau"] = snap["tau"]
+        arrays[f"{name}/cond"] = snap["cond"]
         print(f"{name}: {len(json.loads(snap['events']))} events", flush=True)
     np.savez(file, **arrays)
 
@@ -76,16 +74,22 @@ def compare(a: str, b: str) -> int:
             dt = max((abs(x["t"] - y["t"]) for x, y in zip(ea, eb)), default=0.0)
             worst = max(worst, dt if same else np.inf)
             print(f"{name}: {len(ea)} vs {len(eb)} events, kinds/verdicts {'equal' if same else 'DIFFER'}, max |dt| {dt:.1e} s")
-        else:
+        elif what == "tau":
             ta, tb = before[key], after[key]
             if ta.shape != tb.shape:
                 print(f"{name}: torque arrays of shapes {ta.shape} and {tb.shape}")
                 worst = np.inf
                 continue
-            scale = max(float(np.max(np.abs(ta), initial=0.0)), 1.0)
-            diff = float(np.max(np.abs(ta - tb), initial=0.0)) / scale
+            cond = before.get(f"{name}/cond")
+            regular = np.ones(len(ta), bool) if cond is None or len(cond) != len(ta) else cond < REGULAR_COND
+            scale = max(float(np.max(np.abs(ta[regular]), initial=0.0)), 1.0)
+            diff = float(np.max(np.abs(ta - tb)[regular], initial=0.0)) / scale
+            overall = float(np.max(np.abs(ta - tb), initial=0.0)) / max(float(np.max(np.abs(ta), initial=0.0)), 1.0)
             worst = max(worst, diff)
-            print(f"{name}: torques differ by {diff:.1e} (relative to max |tau| = {scale:.3g})")
+            print(
+                f"{name}: torques differ by {diff:.1e} at the {np.count_nonzero(regular)} samples with cond < "
+                f"{REGULAR_COND:g} (relative to their max |tau| = {scale:.3g}); by {overall:.1e} of max |tau| at all samples"
+            )
     missing = set(before.files) ^ set(after.files)
     if missing:
         print(f"only in one snapshot: {sorted(missing)}")

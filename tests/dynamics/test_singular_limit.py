@@ -117,3 +117,51 @@ def test_a_determinant_that_vanishes_identically_is_undetermined():
 
     limit = singular_limit(0.0, offsets, *_samples(offsets, det, numerator))
     assert limit.verdict is TorqueVerdict.UNDETERMINED and "order above" in limit.reason
+
+
+def test_a_batch_of_events_gives_each_events_own_verdict(rng):
+    """singular_limits over a batch mixing every case above (orders 0 to 6, consistent, infeasible,
+    a determinant that vanishes identically, one with a constant term of zero) gives each event what
+    it gives alone: the same verdict, orders and reason, C and t* to rounding (NumPy's stacked
+    products round differently from single ones); no row of the batch leaks into another."""
+    cases = []
+    for det_order, numerator_order in [(1, 0), (2, None), (4, 1), (6, 5), (3, 3), (0, 0)]:
+        rho = 10.0 ** rng.uniform(-3, -1)
+        offsets = _nodes_times(rho)
+        t_star = rho * rng.uniform(-0.05, 0.05)
+        a, c = rng.uniform(0.5, 2.0, 2)
+
+        def det(t, d=det_order, t_star=t_star, a=a, rho=rho):
+            return a * ((t - t_star) / rho) ** d * (1.0 + t / rho) + (1e-3 if d == 0 else 0.0)
+
+        def numerator(t, p=numerator_order, t_star=t_star, c=c, rho=rho):
+            n0 = np.zeros_like(t) if p is None else c * ((t - t_star) / rho) ** p * (2.0 - t / rho)
+            return np.stack([n0, np.full_like(t, c)], axis=1)
+
+        cases.append((offsets, *_samples(offsets, det, numerator)))
+    zero = _nodes_times(0.01)
+    cases.append((zero, *_samples(zero, np.zeros_like, lambda t: np.ones((t.size, 2)))))
+    exact = _nodes_times(0.02)  # det = u^2 exactly at the nodes: a zero constant Taylor term
+    cases.append((exact, *_samples(exact, lambda t: (t / 0.02) ** 2, lambda t: np.ones((t.size, 2)))))
+    order = rng.permutation(len(cases))
+    t_events = rng.uniform(0.0, 10.0, len(cases))
+    batch = sl.singular_limits(t_events[order], *(np.stack([cases[i][k] for i in order]) for k in range(4)))
+    alone = [singular_limit(t_events[i], *cases[i]) for i in order]
+    for b, a in zip(batch, alone):
+        assert (b.verdict, b.det_order, b.numerator_order, b.blowup_exponent, b.reason) == (
+            a.verdict,
+            a.det_order,
+            a.numerator_order,
+            a.blowup_exponent,
+            a.reason,
+        )
+        assert b.blowup_coefficient == pytest.approx(a.blowup_coefficient, rel=1e-13, abs=0)
+        assert b.t_singular == pytest.approx(a.t_singular, rel=0, abs=1e-15 * max(abs(a.t_singular), 1.0))
+    verdicts = {b.verdict for b in batch}
+    assert verdicts == {TorqueVerdict.CONSISTENT, TorqueVerdict.INFEASIBLE, TorqueVerdict.UNDETERMINED}
+    assert (
+        sl.singular_limits(
+            np.zeros(0), np.zeros((0, 2, sl.NODES)), np.zeros((0, 42, 2, 2)), np.zeros((0, 42, 2)), np.zeros((0, 42, 2))
+        )
+        == []
+    )

@@ -151,10 +151,13 @@ def _binomials() -> np.ndarray:
     return np.array([[math.comb(j, k) for j in range(NODES)] for k in range(NODES)], dtype=float)
 
 
-def _taylor_shift(centre: float) -> np.ndarray:
-    """S with coefficients of p(u + centre) = S @ coefficients of p(u), (NODES, NODES)."""
+def _taylor_shift(centre: np.ndarray) -> np.ndarray:
+    """S with coefficients of p(u + centre) = S @ coefficients of p(u), shape (..., NODES, NODES)
+    for centres of shape (...)."""
     powers = np.arange(NODES)[None, :] - np.arange(NODES)[:, None]  # j - k
-    return _binomials() * np.where(powers >= 0, float(centre) ** np.maximum(powers, 0), 0.0)
+    # centre^0 .. centre^(NODES-1) once per centre, then placed at (k, j) by j - k
+    each = np.asarray(centre, dtype=float)[..., None] ** np.arange(NODES)
+    return _binomials() * np.where(powers >= 0, each[..., np.maximum(powers, 0)], 0.0)
 
 
 def expansion_states(mech: Mechanism, path: Path, law: TimeLaw, q):
@@ -203,75 +206,165 @@ def _cramer_numerator(d_x_f: np.ndarray, rhs: np.ndarray) -> np.ndarray:
 class _Expansion:
     """Taylor coefficients in u = (t - t_centre) / radius and their round-off floors."""
 
-    coefficients: np.ndarray  # (NODES, m)
-    floors: np.ndarray  # (NODES, m)
+    coefficients: np.ndarray  # (B, NODES, m)
+    floors: np.ndarray  # (B, NODES, m)
 
 
-def _expand(values: np.ndarray, centre: float) -> _Expansion:
-    """Taylor coefficients about ``centre`` of functions sampled at the Chebyshev nodes.
+def _expand(values: np.ndarray, centre: np.ndarray) -> _Expansion:
+    """Taylor coefficients about ``centre`` (B,) of functions sampled at the Chebyshev nodes.
 
-    values : (NODES, m). The round-off floor of each Chebyshev coefficient is the level
+    values : (B, NODES, m). The round-off floor of each Chebyshev coefficient is the level
     of the tail plateau (median of the last third), at least eps times the values.
     """
-    cheb = _interpolation() @ values  # (NODES, m)
-    tail = np.median(np.abs(cheb[-(NODES // 3) :]), axis=0)
-    noise = np.maximum(tail, np.finfo(float).eps * np.max(np.abs(values), axis=0)) + np.finfo(float).tiny
-    transform = _taylor_shift(centre) @ _chebyshev_to_taylor()
-    return _Expansion(transform @ cheb, np.linalg.norm(transform, axis=1)[:, None] * noise[None, :])
+    cheb = _interpolation() @ values  # (B, NODES, m)
+    tail = np.median(np.abs(cheb[:, -(NODES // 3) :]), axis=1)
+    noise = np.maximum(tail, np.finfo(float).eps * np.max(np.abs(values), axis=1)) + np.finfo(float).tiny
+    transform = _taylor_shift(centre) @ _chebyshev_to_taylor()  # (B, NODES, NODES)
+    return _Expansion(transform @ cheb, np.linalg.norm(transform, axis=2)[:, :, None] * noise[:, None, :])
 
 
-def _order(expansion: _Expansion, column: int) -> int | None:
-    """Lowest k with a significant Taylor coefficient in ``column``; None if none."""
-    significant = np.abs(expansion.coefficients[:, column]) > SIGNIFICANCE * expansion.floors[:, column]
-    hits = np.nonzero(significant[: MAX_ORDER + 1])[0]
-    return int(hits[0]) if hits.size else None
+def _orders(expansion: _Expansion) -> np.ndarray:
+    """Lowest k with a significant Taylor coefficient, per function: (B, m) int, -1 where none."""
+    significant = np.abs(expansion.coefficients) > SIGNIFICANCE * expansion.floors
+    significant = significant[:, : MAX_ORDER + 1]
+    return np.where(significant.any(axis=1), np.argmax(significant, axis=1), -1)
 
 
-def _cluster_centre(det_values: np.ndarray) -> float:
-    """Mean of the roots of D's interpolant within ``CLUSTER`` of u = 0 (0 if none)."""
-    monomial = _chebyshev_to_taylor() @ (_interpolation() @ det_values)
-    nonzero = np.nonzero(monomial)[0]
-    if nonzero.size == 0:
-        return 0.0
-    roots = np.roots(monomial[: nonzero[-1] + 1][::-1])
-    near = roots[np.abs(roots) < CLUSTER]
-    return float(np.mean(near.real)) if near.size else 0.0
+def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
+    """Mean of the roots of each D's interpolant within ``CLUSTER`` of u = 0 (0 if none): (E,) for
+    det_values (E, NODES).
+
+    The roots are ``np.roots``' (the eigenvalues of the companion matrix), computed for all
+    polynomials of full degree with a nonzero constant term at once, and one by one for the rest.
+    """
+    monomial = (_chebyshev_to_taylor() @ (_interpolation() @ det_values.T)).T  # (E, NODES), ascending powers
+    full = (monomial[:, -1] != 0) & (monomial[:, 0] != 0)
+    roots: list[np.ndarray] = [np.zeros(0)] * len(monomial)
+    if full.any():
+        descending = monomial[full, ::-1]
+        companion = np.zeros((len(descending), NODES - 1, NODES - 1))
+        companion[:, np.arange(1, NODES - 1), np.arange(NODES - 2)] = 1.0
+        companion[:, 0, :] = -descending[:, 1:] / descending[:, :1]
+        for e, r in zip(np.nonzero(full)[0], np.linalg.eigvals(companion)):
+            roots[e] = r
+    for e in np.nonzero(~full)[0]:
+        nonzero = np.nonzero(monomial[e])[0]
+        roots[e] = np.roots(monomial[e, : nonzero[-1] + 1][::-1]) if nonzero.size else np.zeros(0)
+    centres = np.zeros(len(monomial))
+    for e, r in enumerate(roots):
+        near = r[np.abs(r) < CLUSTER]
+        centres[e] = float(np.mean(near.real)) if near.size else 0.0
+    return centres
 
 
-def _radius(offsets: np.ndarray) -> float:
-    return float(np.max(np.abs(offsets))) / float(np.max(np.abs(_nodes())))
+def _radius(offsets: np.ndarray) -> np.ndarray:
+    """The expansion radius [s] of each set of offsets (..., NODES)."""
+    return np.max(np.abs(offsets), axis=-1) / float(np.max(np.abs(_nodes())))
 
 
-def _limit_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray, centre: float):
-    """(det order, numerator order or None, C) about t* = ``centre`` [s] from one radius's samples, or a reason string."""
+@dataclasses.dataclass(frozen=True)
+class _Limits:
+    """The orders and coefficient of B expansions: det order (-1 where none resolves), numerator
+    order (-1 where N vanishes to at least the det order) and C [s^(d - p) scaled], each (B,)."""
+
+    det_order: np.ndarray
+    numerator_order: np.ndarray
+    coefficient: np.ndarray
+
+
+def _limits_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray, centre: np.ndarray) -> _Limits:
+    """Orders and C about t* = ``centre`` [s] (B,) from one radius's samples each: offsets (B, NODES),
+    det (B, NODES), numerator (B, NODES, n)."""
     radius = _radius(offsets)
-    d_exp = _expand(det[:, None], centre / radius)
-    d = _order(d_exp, 0)
-    if d is None:
-        return f"det D_x f vanishes to an order above {MAX_ORDER} (or identically) along the flow"
+    d_exp = _expand(det[:, :, None], centre / radius)
+    d = _orders(d_exp)[:, 0]
     n_exp = _expand(numerator, centre / radius)
-    if d > 0:
-        # The centre is known to about floor_(d-1) / (d a_d): a numerator's zero closer
-        # than that to it cannot be told from one at it.
-        uncertainty = d_exp.floors[d - 1, 0] / (d * abs(d_exp.coefficients[d, 0]))
-        slope = np.arange(1, NODES)[:, None] * np.abs(n_exp.coefficients[1:])
-        floors = n_exp.floors.copy()
-        floors[:-1] = np.maximum(floors[:-1], slope * uncertainty)
-        n_exp = _Expansion(n_exp.coefficients, floors)
-    orders = [_order(n_exp, i) for i in range(numerator.shape[1])]
-    finite = [p for p in orders if p is not None]
-    p = min(finite) if finite else None
-    if p is None or p >= d:
-        return d, None, 0.0
-    leading = np.max(np.abs(n_exp.coefficients[p, [i for i, o in enumerate(orders) if o == p]]))
-    scale = radius ** (d - p)  # Taylor coefficients in u -> in seconds
-    return d, p, float(leading / abs(d_exp.coefficients[d, 0]) * scale)
+    rows = np.arange(len(d))
+    d_at = np.maximum(d, 1)
+    # The centre is known to about floor_(d-1) / (d a_d): a numerator's zero closer than that
+    # to it cannot be told from one at it (only where d > 0).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uncertainty = d_exp.floors[rows, d_at - 1, 0] / (d_at * np.abs(d_exp.coefficients[rows, d_at, 0]))
+    uncertainty = np.where(d > 0, uncertainty, 0.0)
+    slope = np.arange(1, NODES)[None, :, None] * np.abs(n_exp.coefficients[:, 1:])
+    floors = n_exp.floors.copy()
+    floors[:, :-1] = np.where(
+        (d > 0)[:, None, None], np.maximum(floors[:, :-1], slope * uncertainty[:, None, None]), floors[:, :-1]
+    )
+    orders = _orders(_Expansion(n_exp.coefficients, floors))  # (B, n)
+    p = np.min(np.where(orders >= 0, orders, NODES), axis=1)
+    bounded = (p == NODES) | (p >= d)
+    p_at = np.minimum(p, NODES - 1)
+    leading = np.max(np.where(orders == p[:, None], np.abs(n_exp.coefficients[rows, p_at]), 0.0), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        coefficient = leading / np.abs(d_exp.coefficients[rows, np.maximum(d, 0), 0]) * radius ** (d - p)  # u -> seconds
+    return _Limits(d, np.where(bounded, -1, p), np.where(bounded | (d < 0), 0.0, coefficient))
+
+
+def singular_limits(
+    t_events: np.ndarray, offsets: np.ndarray, d_x_f: np.ndarray, rhs: np.ndarray, d_theta_f: np.ndarray
+) -> list[SingularLimit]:
+    """The torque's limit at each of E DK events from the dynamics on its expansion states.
+
+    One NumPy computation for all the events (a sweep meets thousands), the same for each
+    as :func:`singular_limit`.
+
+    Parameters
+    ----------
+    t_events : ndarray, shape (E,)
+        Event times [s].
+    offsets : ndarray, shape (E, len(RADII), NODES)
+        From :func:`expansion_states` [s].
+    d_x_f : ndarray, shape (E, len(RADII) * NODES, n, n)
+    rhs : ndarray, shape (E, len(RADII) * NODES, n)
+        r = d_x - h of (20) at each state.
+    d_theta_f : ndarray, shape (E, len(RADII) * NODES, n)
+        The diagonal of D_theta f.
+    """
+    t_events, offsets = np.asarray(t_events, dtype=float), np.asarray(offsets, dtype=float)
+    d_x_f, rhs, d_theta_f = (np.asarray(a, dtype=float) for a in (d_x_f, rhs, d_theta_f))
+    events, radii = len(t_events), len(RADII)
+    if events == 0:
+        return []
+    det = np.linalg.det(d_x_f).reshape(events, radii, NODES)
+    numerator = (d_theta_f * _cramer_numerator(d_x_f, rhs)).reshape(events, radii, NODES, -1)
+    widest = _radius(offsets[:, 0])
+    # t* - t_event [s], from the widest radius
+    centre = _cluster_centres(det[:, 0]) * widest
+    limits = [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre) for j in range(radii)]
+    return [_verdict(float(t_events[e]), float(centre[e]), [_at(limit, e) for limit in limits]) for e in range(events)]
+
+
+VANISHES = f"det D_x f vanishes to an order above {MAX_ORDER} (or identically) along the flow"
+
+
+def _at(limits: _Limits, e: int) -> tuple[int, int | None, float] | str:
+    """(det order, numerator order or None, C) of event e, or why no det order resolves."""
+    d, p = int(limits.det_order[e]), int(limits.numerator_order[e])
+    if d < 0:
+        return VANISHES
+    return d, (p if p >= 0 else None), float(limits.coefficient[e])
+
+
+def _verdict(t_event: float, centre: float, results: list[tuple[int, int | None, float] | str]) -> SingularLimit:
+    """The verdict from each radius's (det order, numerator order, C) or reason, the widest radius first."""
+    first = results[0]
+    if isinstance(first, str):
+        return SingularLimit(TorqueVerdict.UNDETERMINED, MAX_ORDER + 1, None, 0, 0.0, t_event, first)
+    d, p, coefficient = first
+    if any(isinstance(r, str) or r[:2] != (d, p) for r in results[1:]):
+        seen = "; ".join(r if isinstance(r, str) else f"det order {r[0]}, numerator order {r[1]}" for r in results)
+        return SingularLimit(TorqueVerdict.UNDETERMINED, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
+    if p is None:
+        return SingularLimit(TorqueVerdict.CONSISTENT, d, None, 0, 0.0, t_event + centre)
+    return SingularLimit(TorqueVerdict.INFEASIBLE, d, p, d - p, coefficient, t_event + centre)
 
 
 def singular_limit(
     t_event: float, offsets: np.ndarray, d_x_f: np.ndarray, rhs: np.ndarray, d_theta_f: np.ndarray
 ) -> SingularLimit:
-    """The torque's limit at one DK event from the dynamics on its expansion states.
+    """The torque's limit at one DK event from the dynamics on its expansion states
+    (:func:`singular_limits` of one event).
 
     Parameters
     ----------
@@ -285,20 +378,22 @@ def singular_limit(
     d_theta_f : ndarray, shape (len(RADII) * NODES, n)
         The diagonal of D_theta f.
     """
-    det = np.linalg.det(d_x_f).reshape(len(RADII), NODES)
-    numerator = (d_theta_f * _cramer_numerator(d_x_f, rhs)).reshape(len(RADII), NODES, -1)
-    centre = _cluster_centre(det[0]) * _radius(offsets[0])  # t* - t_event [s], from the widest radius
-    results = [_limit_at_radius(offsets[j], det[j], numerator[j], centre) for j in range(len(RADII))]
-    first = results[0]
-    if isinstance(first, str):
-        return SingularLimit(TorqueVerdict.UNDETERMINED, MAX_ORDER + 1, None, 0, 0.0, t_event, first)
-    d, p, coefficient = first
-    if any(isinstance(r, str) or r[:2] != (d, p) for r in results[1:]):
-        seen = "; ".join(r if isinstance(r, str) else f"det order {r[0]}, numerator order {r[1]}" for r in results)
-        return SingularLimit(TorqueVerdict.UNDETERMINED, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
-    if p is None:
-        return SingularLimit(TorqueVerdict.CONSISTENT, d, None, 0, 0.0, t_event + centre)
-    return SingularLimit(TorqueVerdict.INFEASIBLE, d, p, d - p, coefficient, t_event + centre)
+    return singular_limits(
+        np.array([t_event]),
+        np.asarray(offsets)[None],
+        np.asarray(d_x_f)[None],
+        np.asarray(rhs)[None],
+        np.asarray(d_theta_f)[None],
+    )[0]
 
 
-__all__ = ["NODES", "RADII", "RADIUS", "SingularLimit", "TorqueVerdict", "expansion_states", "singular_limit"]
+__all__ = [
+    "NODES",
+    "RADII",
+    "RADIUS",
+    "SingularLimit",
+    "TorqueVerdict",
+    "expansion_states",
+    "singular_limit",
+    "singular_limits",
+]

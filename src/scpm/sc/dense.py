@@ -2,10 +2,13 @@
 
 q(t) between samples is one RK4 step of the SC flow from the nearest sample, projected
 onto h(q) = 0 with the run's correction iterations: the same map the integrator applies,
-so the dense output agrees with the samples at the sample times. ``locate_one`` bisects
-for a sign change of an event measure (or of its time derivative, for a touching) on
-it, compiled and batched over all queries; the single-run :class:`DenseOutput` and the
-batch path of :mod:`scpm.studies.batch` both call it.
+so the dense output agrees with the samples at the sample times. ``locate_one`` finds
+the sign change of an event measure (or of its time derivative, for a touching) on it:
+the values and rates that the flow gives exactly at any time fix a cubic Hermite
+interpolant between the bracket's ends, whose sign change is polished by safeguarded
+Newton steps on the flow (:func:`scpm.sc.roots.bracketed_root`), a few passes a root where bisection
+to 1e-12 s took about 40. It is compiled for all queries at once; the single-run
+:class:`DenseOutput` and the batch path of :mod:`scpm.studies.batch` both call it.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
 from scpm.sc.integrator import project_to_closure, rk4_step, velocity
 from scpm.sc.nullspace import augmented_jacobian, dk_measure, null_vector_from_jacobian, output_jacobian, row_scale
+from scpm.sc.roots import bracketed_root, over_queries
 
 
 def event_measures(mech: Mechanism, path: Path, q: jax.Array) -> jax.Array:
@@ -91,44 +95,53 @@ def _describe_one(mech, path, law, window, first, last, t0, step, time, correcti
     }
 
 
-def locate_one(mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
-    """Bisect for a sign change of measure ``which`` (or its rate) in [lo, hi], then describe the state there.
+def locate_one(
+    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, skip, correction_iterations
+):
+    """:func:`bracketed_root` of measure ``which`` (or its rate) on the dense output, and the state at lo.
 
     ``window``, ``first``, ``last``, ``t0`` and ``step`` are the samples of the query's
-    trajectory as for :func:`_state_at`.
-
-    One loop evaluates the dense output once per pass: pass 0 at lo, passes
-    1..iterations at the bracket's midpoint, the last pass at the final midpoint, whose
-    description is returned. With ``iterations = 0`` and lo = hi it only describes the
-    state at lo. The heavy description is thus traced once per process.
+    trajectory as for :func:`_state_at`; lo, hi and ``time_tol`` in s. Returns the root
+    [s] (NaN where none is bracketed), the :func:`_describe_one` dict at lo and the passes.
     """
     # jit-wrapped so that eval_shape and the loop body share one trace of the description
     describe = jax.jit(
         partial(_describe_one, mech, path, law, window, first, last, t0, step, correction_iterations=correction_iterations)
     )
 
-    def body(k, carry):
-        lo, hi, f_lo, _ = carry
-        mid = 0.5 * (lo + hi)
-        d = describe(jnp.where(k == 0, lo, mid))
-        f = jnp.where(derivative, d["rates"][which], d["values"][which])
-        bisecting = (k > 0) & (k <= iterations)
-        same = jnp.sign(f) == jnp.sign(f_lo)
-        lo = jnp.where(bisecting & same, mid, lo)
-        hi = jnp.where(bisecting & ~same, mid, hi)
-        f_lo = jnp.where(k == 0, f, jnp.where(bisecting & same, f, f_lo))
-        return lo, hi, f_lo, d
+    def evaluate(time):
+        d = describe(time)
+        return d, d["values"][which], d["rates"][which]
 
-    blank = jax.tree_util.tree_map(jnp.zeros_like, jax.eval_shape(describe, lo))
-    lo, hi, _, described = jax.lax.fori_loop(0, iterations + 2, body, (lo, hi, jnp.zeros_like(lo), blank))
-    return 0.5 * (lo + hi), described
+    return bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip)
 
 
 @cached_jit(static_argnames=("correction_iterations",), compiler_options=QUICK)
-def _locate(mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, iterations, correction_iterations):
-    one = partial(locate_one, mech, path, law, correction_iterations=correction_iterations)
-    over_queries = jax.vmap(one, in_axes=(0, 0, None, None, None, 0, 0, 0, 0, None))
-    return over_queries(window, first, last, t0, step, lo, hi, which, derivative, iterations)
+def _locate(
+    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, row, correction_iterations
+):
+    def one(query, skip):
+        window, first, lo, hi, which, derivative = query
+        return locate_one(
+            mech,
+            path,
+            law,
+            window,
+            first,
+            last,
+            t0,
+            step,
+            lo,
+            hi,
+            which,
+            derivative,
+            locate,
+            time_tol,
+            skip,
+            correction_iterations,
+        )
+
+    return over_queries(one, (window, first, lo, hi, which, derivative), row)
 
 
 class DenseOutput:
@@ -150,7 +163,7 @@ class DenseOutput:
     correction_iterations : int
         Closure projections after the RK4 step, as in the simulation.
     time_tol : float
-        Bisection tolerance of :meth:`roots` [s].
+        Tolerance of :meth:`roots` on the root's time [s].
     """
 
     def __init__(self, mech, path, law, t, q, correction_iterations: int = 1, time_tol: float = 1e-12):
@@ -162,8 +175,7 @@ class DenseOutput:
         self.samples = np.concatenate([q, np.repeat(q[-1:], max(WINDOW - len(q), 0), axis=0)])
         self.last = len(q) - 1
         self.correction_iterations = correction_iterations
-        # Brackets are at most two steps wide; a fixed count compiles once per step size.
-        self.iterations = int(np.ceil(np.log2(2.0 * self.step / time_tol))) + 1
+        self.time_tol = float(time_tol)
 
     def __call__(self, t) -> np.ndarray:
         """q at time(s) t [s]: shape (n+1,) for a scalar, (len(t), n+1) for an array."""
@@ -173,15 +185,15 @@ class DenseOutput:
 
     _CHUNK = 64  # queries per call: one batch shape, so each program compiles once
 
-    def _run(self, lo, hi, which, derivative, iterations: int, *, precompile: bool = False):
+    def _run(self, lo, hi, which, derivative, locate: bool, *, precompile: bool = False):
         first = window_starts(lo, self.t0, self.step, len(self.samples))
         windows = self.samples[first[:, None] + np.arange(WINDOW)]
         scalars = (np.asarray(self.last), np.asarray(self.t0), np.asarray(self.step))
 
-        def locate(*columns):
-            window, first, lo, hi, which, derivative = columns
-            run = _locate.precompile if precompile else _locate
-            return run(
+        def run(*columns):
+            window, first, lo, hi, which, derivative, row = columns
+            program = _locate.precompile if precompile else _locate
+            return program(
                 *self.model,
                 window,
                 first,
@@ -190,18 +202,21 @@ class DenseOutput:
                 hi,
                 which,
                 derivative,
-                np.asarray(iterations),
+                np.asarray(locate),
+                np.asarray(self.time_tol),
+                row,
                 correction_iterations=self.correction_iterations,
             )
 
-        columns = (windows, first, lo, hi, np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool))
+        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+        columns = (windows, first, lo, hi, which, derivative, np.arange(len(lo)))
         if precompile:
-            return locate(*(np.repeat(c[:1], self._CHUNK, axis=0) for c in columns))
-        return in_chunks(locate, *columns, sizes=(self._CHUNK,))
+            return run(*(np.repeat(c[:1], self._CHUNK, axis=0) for c in columns))
+        return in_chunks(run, *columns, sizes=(self._CHUNK,))
 
     def precompile(self) -> None:
         """Start compiling the location program in the background (``cached_jit.precompile``)."""
-        self._run(np.array([self.t0]), np.array([self.t0]), np.zeros(1, int), np.zeros(1, bool), 0, precompile=True)
+        self._run(np.array([self.t0]), np.array([self.t0]), np.zeros(1, int), np.zeros(1, bool), False, precompile=True)
 
     def describe(self, times) -> dict[str, np.ndarray]:
         """The dense output at each time, arrays of leading size len(times).
@@ -212,20 +227,22 @@ class DenseOutput:
         """
         times = np.asarray(times, dtype=float)
         zeros = np.zeros(len(times), dtype=int)
-        return self._run(times, times, zeros, zeros.astype(bool), 0)[1]
+        return self._run(times, times, zeros, zeros.astype(bool), False)[1]
 
     def roots(self, lo, hi, which, derivative) -> np.ndarray:
-        """Bisection for sign changes of measure ``which`` (or its rate) in [lo, hi]; NaN where none."""
+        """Sign changes of measure ``which`` (or its rate) in [lo, hi] [s], to ``time_tol``; NaN where none.
+
+        On the cubic Hermite interpolant of the measure, then polished by safeguarded
+        Newton steps on the dense output (:func:`locate_one`).
+        """
+        return self.roots_and_passes(lo, hi, which, derivative)[0]
+
+    def roots_and_passes(self, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`roots`, and the evaluations of the dense output each root took (int, same shape)."""
         lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
-            return lo
+            return lo, np.zeros(0, int)
         if np.any(hi - lo > 2.0 * self.step * (1.0 + 1e-9)):
             raise ValueError("roots: brackets [lo, hi] must be at most two sample steps wide")
-        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-        ends = self.describe(np.concatenate([lo, hi]))
-        rows = np.arange(2 * lo.size)
-        both = np.concatenate([which, which])
-        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][rows, both], ends["values"][rows, both])
-        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
-        found, _ = self._run(lo, hi, which, derivative, self.iterations)
-        return np.where(bracketed, found, np.nan)
+        found, _, passes = self._run(lo, hi, which, derivative, True)
+        return found, passes

@@ -7,8 +7,9 @@ fourth-order zero of det D_x f at the five-bar's coincident elbows) of
 * det D_theta f = v0, the inverse-kinematics (IK) determinant,
 
 plus the approach to a stationary point (n(q) -> 0). Candidates are screened on the
-samples, then located by bisection on the dense output (:mod:`scpm.sc.dense`), compiled
-and batched over all candidates.
+samples, then located on the dense output (:func:`scpm.sc.roots.bracketed_root`: the
+sign change of the cubic Hermite interpolant between the bracket's ends, polished by
+safeguarded Newton steps on the flow), compiled for all candidates at once.
 A crossing is the root of the (normalised) determinant; a touching is the root of its
 time derivative, kept only where the determinant reaches zero there.
 

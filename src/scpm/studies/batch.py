@@ -12,9 +12,10 @@ compiled program over the stacked pytrees of the runs:
    cond and max residual inside the program;
 2. the events of all runs located and classified together by
    :func:`scpm.sc.events.locate_events`, the implementation ``find_events`` uses, on a
-   dense output of many runs (the same compiled bisection, ``scpm.sc.dense.locate_one``,
-   vmapped over candidates, each with its run's model and a window of its samples);
-3. torque verdicts by :func:`scpm.dynamics.singular_limit.singular_limit`, as
+   dense output of many runs (the same compiled root finder, ``scpm.sc.dense.locate_one``,
+   mapped over candidates by ``scpm.sc.roots.over_queries``, each with its run's model
+   and a window of its samples);
+3. torque verdicts by :func:`scpm.dynamics.singular_limit.singular_limits`, as
    ``torque_verdicts`` gives them (the expansion states in one compiled, vmapped call).
 
 So event counts, kinds and verdicts follow the single-run rules exactly (the tests
@@ -34,11 +35,12 @@ import numpy as np
 from scpm._arrays import in_chunks
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
-from scpm.dynamics.singular_limit import expansion_states, singular_limit
+from scpm.dynamics.singular_limit import expansion_states, singular_limits
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
 from scpm.sc.integrator import Status, integrate_fixed
 from scpm.sc.nullspace import closure, output_jacobian
+from scpm.sc.roots import over_queries
 from scpm.studies.maps import determinant, gram_eigenvalues
 
 KINDS = [kind.value for kind in EventKind]
@@ -123,9 +125,11 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
 
 # -- dense output over candidates of many runs --------------------------------------------
 @cached_jit(static_argnames=("correction_iterations",))
-def _locate_many(mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, iterations, *, correction_iterations):
-    one = partial(locate_one, correction_iterations=correction_iterations)
-    return jax.vmap(one)(mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, iterations)
+def _locate_many(
+    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, row, *, correction_iterations
+):
+    queries = (mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol)
+    return over_queries(lambda query, skip: locate_one(*query, skip, correction_iterations=correction_iterations), queries, row)
 
 
 BLOCK = 128
@@ -142,22 +146,22 @@ class _Dense:
         self.n_valid = n_valid
         self.step = step  # (B,)
         self.correction_iterations = correction_iterations
-        self.iterations = (np.ceil(np.log2(2.0 * step / time_tol)) + 1).astype(int)  # as DenseOutput
+        self.time_tol = float(time_tol)
 
-    def _run(self, runs, lo, hi, which, derivative, bisect: bool):
+    def _run(self, runs, lo, hi, which, derivative, locate: bool):
         columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
+        columns.append(np.arange(len(columns[0])))
         if not len(columns[0]):
-            return np.zeros(0), None
-        return in_chunks(partial(self._run_block, bisect=bisect), *columns, sizes=(BLOCK,))
+            return np.zeros(0), None, np.zeros(0, int)
+        return in_chunks(partial(self._run_block, locate=locate), *columns, sizes=(BLOCK,))
 
-    def _run_block(self, runs, lo, hi, which, derivative, *, bisect: bool):
+    def _run_block(self, runs, lo, hi, which, derivative, row, *, locate: bool):
         step = self.step[runs]
         rows = self.q.shape[1]
         first = window_starts(lo, 0.0, step, np.minimum(self.n_valid[runs], rows))
         first = np.minimum(first, rows - WINDOW)
         window = self.q[runs[:, None], first[:, None] + np.arange(WINDOW)[None, :]]
         models = jax.tree_util.tree_map(lambda leaf: leaf[runs], self.models)
-        iterations = self.iterations[runs] if bisect else np.zeros(len(runs), int)
         return _locate_many(
             *models,
             window,
@@ -169,7 +173,9 @@ class _Dense:
             hi,
             which.astype(int),
             derivative.astype(bool),
-            iterations,
+            np.full(len(runs), locate),
+            np.full(len(runs), self.time_tol),
+            row,
             correction_iterations=self.correction_iterations,
         )
 
@@ -177,25 +183,23 @@ class _Dense:
         """The dense output of run ``runs[i]`` at ``times[i]`` (keys of ``DenseOutput.describe``)."""
         times = np.asarray(times, dtype=float)
         zeros = np.zeros(len(times), int)
-        return self._run(np.asarray(runs), times, times, zeros, zeros.astype(bool), bisect=False)[1]
+        return self._run(np.asarray(runs), times, times, zeros, zeros.astype(bool), False)[1]
 
     def roots(self, runs, lo, hi, which, derivative):
-        """As ``DenseOutput.roots``: bisection for a sign change of measure ``which`` (or its rate); NaN where none."""
+        """As ``DenseOutput.roots``: the sign change of measure ``which`` (or its rate) in [lo, hi]; NaN where none."""
+        return self.roots_and_passes(runs, lo, hi, which, derivative)[0]
+
+    def roots_and_passes(self, runs, lo, hi, which, derivative):
+        """:meth:`roots`, and the evaluations of the dense output each root took."""
         runs, lo, hi = np.asarray(runs), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
-            return lo
-        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-        ends = self.describe(np.concatenate([runs, runs]), np.concatenate([lo, hi]))
-        k = np.arange(2 * lo.size)
-        both = np.concatenate([which, which])
-        f = np.where(np.concatenate([derivative, derivative]), ends["rates"][k, both], ends["values"][k, both])
-        bracketed = np.sign(f[: lo.size]) * np.sign(f[lo.size :]) <= 0
-        found, _ = self._run(runs, lo, hi, which, derivative, bisect=True)
-        return np.where(bracketed, found, np.nan)
+            return lo, np.zeros(0, int)
+        found, _, passes = self._run(runs, lo, hi, np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool), True)
+        return found, passes
 
 
 def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None):
-    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``singular_limit``.
+    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``singular_limits``.
 
     Returns
     -------
@@ -230,7 +234,7 @@ def _expansion_terms(mech, params, path, law, q):
 
 
 def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
-    """Torque verdicts of the DK events, by the single run's rule (``singular_limit``)."""
+    """Torque verdicts of the DK events, by the single run's rule (``singular_limits``, for all at once)."""
     dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
     if not dk.size:
         return {}
@@ -242,7 +246,5 @@ def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
         return _expansion_terms(mech, p, path, law, found.described["q"][idx])
 
     offsets, d_x_f, rhs, d_theta_f = in_chunks(terms, dk, sizes=(BLOCK,))
-    out: dict[int, dict] = {}
-    for j, i in enumerate(dk):
-        out[int(i)] = singular_limit(found.t[i], offsets[j], d_x_f[j], rhs[j], d_theta_f[j]).to_dict()
-    return out
+    limits = singular_limits(found.t[dk], offsets, d_x_f, rhs, d_theta_f)
+    return {int(i): limit.to_dict() for i, limit in zip(dk, limits)}
