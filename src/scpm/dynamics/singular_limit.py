@@ -251,9 +251,9 @@ def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
         nonzero = np.nonzero(monomial[e])[0]
         roots[e] = np.roots(monomial[e, : nonzero[-1] + 1][::-1]) if nonzero.size else np.zeros(0)
     centres = np.zeros(len(monomial))
-    for e, r in enumerate(roots):
-        near = r[np.abs(r) < CLUSTER]
-        centres[e] = float(np.mean(near.real)) if near.size else 0.0
+    for row, found in enumerate(roots):
+        near = found[np.abs(found) < CLUSTER]
+        centres[row] = float(np.mean(near.real)) if near.size else 0.0
     return centres
 
 
