@@ -8,7 +8,9 @@ At the moment it prints ``HOOK <name>`` on stderr and waits (a signal ends the w
   before it is renamed;
 * ``swap``: at the renames that put the set in place, where interrupts are held (it
   waits 2 s, then lets the renames go on);
-* ``chunk``: after a sweep's first chunk file is written.
+* ``chunk``: after a sweep's first chunk file is written;
+* ``block``: a run streamed to its files in blocks of 4096 samples, at its second block
+  (the first block's CSV rows on disk under the set's temporary name).
 """
 
 from __future__ import annotations
@@ -25,17 +27,18 @@ def _pause(name: str, seconds: float = 120.0) -> None:
 
 def install(hook: str) -> None:
     import scpm._files
+    import scpm.io.results
     import scpm.io.sweep_output
     import scpm.pipeline
 
     if hook == "simulate":
-        run_scenario = scpm.pipeline.run_scenario
+        stream_scenario = scpm.pipeline.stream_scenario  # what the simulate command runs
 
         def paused(*args, **kwargs):
             _pause("simulate")
-            return run_scenario(*args, **kwargs)
+            return stream_scenario(*args, **kwargs)
 
-        scpm.pipeline.run_scenario = paused
+        scpm.pipeline.stream_scenario = paused
     elif hook == "write":
         replace = os.replace
 
@@ -64,6 +67,16 @@ def install(hook: str) -> None:
             _pause("chunk")
 
         scpm.io.sweep_output.write_chunk = paused_chunk
+    elif hook == "block":
+        sys.modules["scpm.sc.simulate"].BLOCK = 4096  # type: ignore[attr-defined]
+        write_block = scpm.io.results.TrajectoryWriter.__call__
+
+        def paused_block(writer, first, total, arrays):
+            if first:
+                _pause("block")
+            return write_block(writer, first, total, arrays)
+
+        scpm.io.results.TrajectoryWriter.__call__ = paused_block  # type: ignore[method-assign]
     else:
         raise SystemExit(f"unknown hook {hook!r}")
 

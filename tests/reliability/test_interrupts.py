@@ -1,6 +1,6 @@
 """SIGINT and SIGTERM at several moments of a real ``scpm`` process: before the simulation,
-mid-write (a file of the set under its temporary name), at the renames (held until they
-are done) and between a sweep's chunks. Each ends with one line, ``scpm: interrupted;
+mid-stream (the samples half written), mid-write (a file of the set under its temporary
+name), at the renames (held until they are done) and between a sweep's chunks. Each ends with one line, ``scpm: interrupted;
 ...``, exit 130 or 143, no traceback, no temporary file, and the previous folder as it
 was (or, for a sweep, the finished chunks kept for --resume)."""
 
@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from battery import GOOD, leftovers, snapshot
+from battery import GOOD, leftovers, replace_line, snapshot
 
 HOOKED = Path(__file__).with_name("hooked_scpm.py")
 CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}
@@ -74,6 +74,18 @@ def previous(cli, tmp_path, scenario):
 def test_interrupted_before_or_while_writing_leaves_the_previous_folder(tmp_path, scenario, previous, hook, sig):
     before = snapshot(previous)
     code, lines = interrupt(hook, sig, "simulate", scenario, "--out", previous, "--figure")
+    assert_one_line(code, lines, sig, "nothing written")
+    assert snapshot(previous) == before and not leftovers(tmp_path)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_interrupted_mid_stream_leaves_the_previous_folder(tmp_path, previous, sig):
+    # 4101 samples in blocks of 4096: stopped at the second block, the first one's CSV rows
+    # are on disk under the set's temporary name
+    long_run = tmp_path / "long.toml"
+    long_run.write_text(replace_line(GOOD, "duration", "duration = 41.0"))
+    before = snapshot(previous)
+    code, lines = interrupt("block", sig, "simulate", long_run, "--out", previous)
     assert_one_line(code, lines, sig, "nothing written")
     assert snapshot(previous) == before and not leftovers(tmp_path)
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import errno
 import os
+import sys
+import zipfile
 
 import numpy as np
 import pytest
@@ -73,14 +75,40 @@ def test_full_disk_at_the_rename_leaves_the_previous_folder(cli, scenario, previ
 
 def test_full_disk_halfway_through_a_file(cli, scenario, previous, monkeypatch):
     before = snapshot(previous)
+    open_entry = zipfile.ZipFile.open
 
-    def half_written(file, *args, **kwargs):
-        file.write(b"PK\x03\x04 half a zip")
-        _no_space()
+    def half_written(archive, name, mode="r", **kwargs):
+        if mode == "w" and name == "s.npy":  # t.npy is in the npz already: half a zip on disk
+            _no_space()
+        return open_entry(archive, name, mode, **kwargs)
 
-    monkeypatch.setattr(np, "savez_compressed", half_written)
-    assert_refused(cli("simulate", scenario, "--out", previous), "--out")
+    monkeypatch.setattr(zipfile.ZipFile, "open", half_written)
+    line = assert_refused(cli("simulate", scenario, "--out", previous), "--out")
+    assert "No space left on device" in line
     assert snapshot(previous) == before and not leftovers(previous.parent)
+
+
+def test_full_disk_mid_stream(cli, tmp_path, previous, monkeypatch):
+    # 4101 samples in blocks of 4096: the disk fills while the second block's CSV rows go out
+    from scpm.io.results import TrajectoryWriter
+
+    monkeypatch.setattr(sys.modules["scpm.sc.simulate"], "BLOCK", 4096)
+    write_csv = TrajectoryWriter._write_csv
+    blocks = []
+
+    def filling(writer, block, rows):
+        blocks.append(rows)
+        if len(blocks) > 1:
+            _no_space()
+        write_csv(writer, block, rows)
+
+    monkeypatch.setattr(TrajectoryWriter, "_write_csv", filling)
+    long_run = tmp_path / "long.toml"
+    long_run.write_text(replace_line(GOOD, "duration", "duration = 41.0"))
+    before = snapshot(previous)
+    line = assert_refused(cli("simulate", long_run, "--out", previous), "--out")
+    assert "No space left on device" in line and "as it was" in line
+    assert blocks == [4096, 5] and snapshot(previous) == before and not leftovers(previous.parent)
 
 
 def test_full_disk_on_a_new_folder_leaves_nothing(cli, tmp_path, scenario, monkeypatch):

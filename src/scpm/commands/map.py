@@ -57,6 +57,23 @@ def _check_options(args, mech) -> tuple[float, float, float, float]:
     return args.extent
 
 
+def _mechanism_alone(scenario_file: FilePath):
+    """The scenario file's mechanism, built from its [mechanism] table alone (no start
+    state, which costs a compiled program), or None where that fails: the whole file's
+    load then reports what is wrong, in its own order."""
+    import tomllib
+
+    from scpm.io.fields import section_table
+    from scpm.io.scenario import MECHANISM_KINDS, build_section
+    from scpm.pipeline import ScenarioError
+
+    try:
+        data = tomllib.loads(FilePath(scenario_file).read_text(encoding="utf-8"))
+        return build_section("mechanism", section_table(data, "mechanism"), MECHANISM_KINDS)
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ScenarioError):
+        return None
+
+
 def run(args) -> int:
     import numpy as np
 
@@ -66,6 +83,9 @@ def run(args) -> int:
     from scpm.studies.maps import reachable_extent, singularity_map, trajectory_working_modes
 
     out = check_output_folder(args.out)
+    early = _mechanism_alone(args.scenario)
+    if early is not None:
+        _check_options(args, early)  # an oversized map is refused before the start state is computed
     scenario = load_scenario(args.scenario)
     mech = scenario.mechanism
     xmin, xmax, ymin, ymax = _check_options(args, mech) or reachable_extent(mech)

@@ -25,10 +25,16 @@ def run(args) -> int:
 
 
 def simulate_and_write(scenario_file: FilePath, out: FilePath, *, go_on: bool, figure: bool) -> int:
-    """Load, simulate, write the results (and the figure) as one set into ``out``, print the event table."""
-    from scpm.io.results import format_events, write_results
+    """Load, simulate, write the results (and the figure) as one set into ``out``, print the event table.
+
+    The samples go to the files block by block as they are computed
+    (:func:`scpm.pipeline.stream_scenario`, :class:`scpm.io.results.TrajectoryWriter`);
+    only the figure keeps them all.
+    """
+    from scpm.io.results import TrajectoryWriter, format_events
     from scpm.io.scenario import load_scenario
-    from scpm.pipeline import run_scenario
+    from scpm.pipeline import stream_scenario
+    from scpm.sc.simulate import KeptSamples
 
     out = check_output_folder(out)
     if figure:
@@ -37,23 +43,35 @@ def simulate_and_write(scenario_file: FilePath, out: FilePath, *, go_on: bool, f
         plotting = threading.Thread(target=importlib.import_module, args=("scpm.plotting",), daemon=True)
         plotting.start()
     scenario = load_scenario(scenario_file)
-    started = time.perf_counter()
-    result = run_scenario(scenario, stop_at_stationary=False if go_on else None)
-    elapsed = time.perf_counter() - started
+    kept = KeptSamples() if figure else None
     with result_set(out) as folder:
-        files = write_results(result, folder, mechanism=scenario.mechanism)
-        if figure:
+        with TrajectoryWriter(folder, mechanism=scenario.mechanism) as writer:
+
+            def consume(first, total, arrays):
+                writer(first, total, arrays)
+                if kept is not None:
+                    kept(first, total, arrays)
+
+            started = time.perf_counter()
+            run = stream_scenario(scenario, consume, stop_at_stationary=False if go_on else None)
+            elapsed = time.perf_counter() - started - writer.seconds  # the run's own time, not the writing's
+            files = writer.finish(run.events)
+        if kept is not None:
             plotting.join()
             from scpm.plotting import trajectory_figure
 
             files["trajectory.png"] = trajectory_figure(
-                result, scenario.mechanism, scenario.path, folder / "trajectory.png", title=f"{scenario.name}: {result.message}"
+                run.result(kept.arrays),
+                scenario.mechanism,
+                scenario.path,
+                folder / "trajectory.png",
+                title=f"{scenario.name}: {run.message}",
             )
     files = relocated(files, folder, out)
-    print(format_events(result, mechanism=scenario.mechanism))
+    print(format_events(run, mechanism=scenario.mechanism))
     print(
-        f"\n{len(result.t)} samples over {result.t[-1]:.2f} s in {elapsed:.2f} s; "
-        f"max closure residual {result['residual'].max():.1e}. {result.message}"
+        f"\n{len(run.t)} samples over {run.t[-1]:.2f} s in {elapsed:.2f} s; "
+        f"max closure residual {run.max_residual:.1e}. {run.message}"
     )
     print("wrote " + ", ".join(str(f) for f in files.values()))
-    return EXIT_OK if result.success else EXIT_FAILED
+    return EXIT_OK if run.success else EXIT_FAILED

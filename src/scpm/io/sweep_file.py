@@ -130,7 +130,6 @@ def parse_sweep(data: dict, *, folder: FilePath = FilePath("."), name: str = "sw
         raise ScenarioError("sweep: must be a table")
     no_unknown_keys("sweep", table, {"scenario", "chunk", "seed", "samples"})
     base = _base_scenario(data, folder)
-    scenario = parse_scenario(copy.deepcopy(base), name="base scenario")  # the base itself must be valid
     chunk, seed, samples = table.get("chunk", 64), table.get("seed", 0), table.get("samples", 1)
     for field, value, low in (("sweep.chunk", chunk, 1), ("sweep.seed", seed, 0), ("sweep.samples", samples, 1)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
@@ -142,10 +141,14 @@ def parse_sweep(data: dict, *, folder: FilePath = FilePath("."), name: str = "sw
     keys = [p.key for p in parameters]
     if len(set(keys)) != len(keys):
         raise ScenarioError(f"parameter: a key is varied twice ({', '.join(sorted(k for k in keys if keys.count(k) > 1))})")
+    try:  # the number of runs from the counts, before the base scenario's start state is computed
+        n_runs = check_sweep_size([len(p.values) for p in parameters if p.values is not None], samples)
+    except LimitError as exc:
+        raise ScenarioError(str(exc)) from None
+    scenario = parse_scenario(copy.deepcopy(base), name="base scenario")  # the base itself must be valid
     if not isinstance(scenario.step, float):
         raise ScenarioError('motion.step: a sweep needs a step in seconds, not "auto" (its runs share one step)')
-    try:  # sizes from the counts, before a run or a chunk is built
-        n_runs = check_sweep_size([len(p.values) for p in parameters if p.values is not None], samples)
+    try:  # the chunks' sizes, before a run or a chunk is built
         check_chunk(scenario.mechanism, chunk, n_runs, scenario.duration, scenario.step, dynamics=scenario.dynamics is not None)
     except LimitError as exc:
         raise ScenarioError(str(exc)) from None

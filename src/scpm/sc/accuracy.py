@@ -130,14 +130,12 @@ def closure_error(residual: np.ndarray, null: np.ndarray, null_normalized: np.nd
     return float(np.max(residual[usable] / rows[usable]))
 
 
-def accuracy(dense: DenseOutput | None, q: np.ndarray, arrays: dict, step: float, tolerance: float) -> Accuracy:
-    """Both estimates of a run (samples q, the arrays of ``sample_trajectory``), relative to its size."""
+def accuracy(dense: DenseOutput | None, q: np.ndarray, closure: float, step: float, tolerance: float) -> Accuracy:
+    """Both estimates of a run, relative to its size: samples q (N, n+1), ``closure`` the
+    largest :func:`closure_error` of its samples (absolute, units of q)."""
     # Magnitudes near float64's limits overflow in the norms: such a run is not accurate.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         size = max(run_size(q), np.finfo(float).tiny)
-        errors = (
-            integration_error(dense, q, step) / size,
-            closure_error(arrays["residual"], arrays["null_vector"], arrays["null_normalized"]) / size,
-        )
-    integration, closure = (e if np.isfinite(e) else np.inf for e in errors)
-    return Accuracy(integration_error=integration, closure_error=closure, tolerance=tolerance, step=step)
+        errors = (integration_error(dense, q, step) / size, closure / size)
+    integration, distance = (e if np.isfinite(e) else np.inf for e in errors)
+    return Accuracy(integration_error=integration, closure_error=distance, tolerance=tolerance, step=step)

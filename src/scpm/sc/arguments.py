@@ -85,9 +85,12 @@ CLOSURE_TOLERANCE = 1e-6
 """Largest first-order distance of a start state from h(q) = 0, relative to max(1, max |q0|)."""
 
 ARRAYS_KEPT = 3
-"""Copies of a run's samples alive at once: the sampled arrays, the CSV table and the
-compressed npz buffers. With :func:`sample_floats` this gives about 1 kB per sample for the
-five-bar, as measured."""
+"""Copies of a run's samples the memory estimate allows for (with :func:`sample_floats`,
+about 1 kB per five-bar sample): what a run held when its files were written from
+arrays built whole. :func:`scpm.simulate` now keeps one copy (its result), and the
+``simulate`` command, which streams the samples to its files
+(:func:`scpm.pipeline.stream_scenario`), about 11 floats a sample (q, the dense output's
+copy of it, t and two measures): the estimate errs on the safe side for both."""
 
 
 def sample_floats(mech: Mechanism, *, dynamics: bool = False) -> int:
