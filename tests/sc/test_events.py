@@ -125,3 +125,32 @@ def test_dual_self_motion_on_vertical_line_is_a_crossing(vertical_line):
     # x' lies in Ker D_x f (Proposition 2)
     d_x_f = np.asarray(scpm.sc.nullspace.output_jacobian(mech, jnp.asarray(dual[0].x), jnp.asarray(dual[0].theta_a)))
     assert np.linalg.norm(d_x_f @ dual[0].dx) <= 1e-6 * np.linalg.norm(d_x_f) * np.linalg.norm(dual[0].dx)
+
+
+def test_a_crossing_of_the_samples_is_kept_where_the_dense_outputs_ends_share_a_sign():
+    # At a high-order zero of det D_x f both ends of a crossing's bracket are round-off, and the dense
+    # output (another program than the samples') may give them one sign: the root finder then finds no
+    # sign change. The crossing must stay, at the sample nearer zero. Here every crossing's root
+    # finding reports none; each crossing of the demo is still found, at a sample within one step.
+    from scpm.sc.events import Contact, EventOptions, locate_events
+
+    scenario = load_scenario(bundled_scenario("demo"))
+    result = scpm.simulate(scenario.mechanism, scenario.path, scenario.law, scenario.q0, duration=10.0, step=0.01)
+    measures = np.stack([result["dk_measure"], result["ik_measure"]], axis=-1)[None]
+
+    class RoundedEnds:
+        def describe(self, runs, times):
+            return result.sol.describe(times)
+
+        def roots(self, runs, lo, hi, which, derivative):
+            found = result.sol.roots(lo, hi, which, derivative)
+            return np.where(derivative, found, np.nan)
+
+    located = locate_events(RoundedEnds(), result.t[None], measures, np.array([len(result.t)]), np.array([False]), EventOptions())
+    crossings = [e for e in result.events if e.contact == Contact.CROSSING]
+    assert len(crossings) >= 10
+    on_samples = np.isclose(located.t[:, None], result.t[None, :], rtol=0, atol=1e-12).any(axis=1)
+    for event in crossings:
+        near = np.abs(located.t - event.t) <= 0.01 + 1e-12
+        assert near.any(), f"the crossing at {event.t:.6f} s is lost"
+        assert on_samples[near].any(), f"the crossing at {event.t:.6f} s is not placed on a sample"

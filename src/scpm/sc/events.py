@@ -315,6 +315,16 @@ def locate_events(
     lo = t[runs, ks - touching]
     hi = t[runs, np.minimum(ks + 1, last[runs])]
     times = dense.roots(runs, lo, hi, which, touching)
+    # A crossing candidate is a sign change of the samples' measure (or a sample at zero). Where the
+    # dense output's values at the two ends share one sign all the same, both are round-off (at a
+    # high-order zero of det D_x f, e.g. the five-bar's coincident elbows), whose signs two programs
+    # computing the same measure need not agree on: the zero is then at the end where the samples'
+    # measure is nearer zero, not missing.
+    lost = ~np.isfinite(times) & ~touching
+    if lost.any():
+        near_lo = np.abs(measures[runs[lost], (ks - touching)[lost], which[lost]])
+        near_hi = np.abs(measures[runs[lost], np.minimum(ks + 1, last[runs])[lost], which[lost]])
+        times[lost] = np.where(near_lo <= near_hi, lo[lost], hi[lost])
     keep = np.isfinite(times)
     located = np.nonzero(keep)[0]
     if located.size:
