@@ -1,4 +1,4 @@
-"""Benchmark: actuator torques along the demo trajectory, per state, against a 1 us target.
+"""Benchmark: actuator torques along the demo trajectory, per state, against a 0.5 us target (issue 18).
 
 The scenario is the bundled ``demo`` (five-bar a = l = m = 1 m, line path y = 1 m,
 natural motion, 1001 samples; the paper's masses: 1 kg at the output point split
@@ -8,8 +8,8 @@ compilation, with medians over ``--repeats`` runs, per state:
 (a) ``trajectory_dynamics(..., derivatives="exact")`` end to end on the trajectory's q:
     passive-joint kinematics and accelerations by automatic differentiation
     (``chain_state``), then the reduced solve (17)-(20), in chunks of 4096 and 1024
-    states (one state per natively compiled loop step, ``lax.map``, XLA's fusion pass
-    off for the five-bar), with the copy back to NumPy;
+    states (one state per natively compiled loop step, ``lax.map``, each (cos, sin)
+    evaluated once, ``trig_once``), with the copy back to NumPy;
 (b) the reduced solve alone, ``jax.jit(jax.vmap(partial(reduced_dynamics, mech, params)))``,
     on joint states precomputed by ``jax.vmap(chain_state)``;
 (c) the same at scale: the trajectory's q tiled to ``--batch`` states (default 100 000):
@@ -32,6 +32,13 @@ thread, the tips' Jacobians in closed form and the solves in vectorized NumPy). 
 torques must agree with scpm's to 1e-8 (relative, per state) where cond(D_x f) < 100;
 ``tests/dynamics/test_pinocchio.py`` asserts the same, tighter, for the five-bar and
 the 3-RRR.
+
+Head to head closes the run (with Pinocchio): for the five-bar (``demo``) and the 3-RRR
+(``fig8``, the plate its own body), the trajectory's q tiled to ``--batch`` states,
+scpm's ``trajectory_dynamics`` end to end (kinematics included) against Pinocchio's
+batched route given scpm's joint states, in interleaved rounds; medians of the time per
+state and of the per-round ratio Pinocchio / scpm, against the issue's targets: scpm
+<= 0.5 us per state for the five-bar and >= 1.5x faster than Pinocchio for both.
 
 Usage::
 
@@ -63,8 +70,14 @@ from scpm.dynamics.reduced import reduced_dynamics
 from scpm.io.scenario import bundled_scenario, load_scenario
 from scpm.pipeline import run_scenario
 
-TARGET_US = 1.0
-"""Target cost of the torques at one state [us]."""
+TARGET_US = 0.5
+"""Target cost of the torques at one state [us], the five-bar's (issue 18)."""
+
+TARGET_SPEEDUP = 1.5
+"""Target of Pinocchio's batched time / scpm's trajectory_dynamics time, per state, same states (issue 18)."""
+
+HEAD_TO_HEAD = (("five_bar", "demo"), ("three_rrr", "fig8"))
+"""(label, bundled scenario) of the head-to-head comparison with Pinocchio."""
 
 REGULAR_COND = 100.0
 """cond(D_x f) below which scpm and Pinocchio torques are compared."""
@@ -108,7 +121,7 @@ def record(results, key, label, times, first, n_states):
 
 def print_table(rows, title):
     print(f"\n{title}")
-    print(f"{'':<58}{'states':>8}{'median ms':>11}{'us/state':>10}{'min us':>9}{'<=1us':>7}{'1st call s':>11}")
+    print(f"{'':<58}{'states':>8}{'median ms':>11}{'us/state':>10}{'min us':>9}{'target':>7}{'1st call s':>11}")
     print("-" * 114)
     for r in rows:
         print(
@@ -216,6 +229,62 @@ def pinocchio_part(args, results, mech, params, states, tau_scpm, cond, us_reduc
         "ratios": ratios,
     }
     return agree
+
+
+def head_to_head(args, results):
+    """scpm's trajectory_dynamics against Pinocchio's batched route at ``--batch`` states, interleaved rounds."""
+    import pinocchio as pin
+
+    import pinocchio_model as pm
+
+    rows, out, ok = [], {}, True
+    for label, scenario in HEAD_TO_HEAD:
+        sc = load_scenario(bundled_scenario(scenario))
+        mech, params, path, law = sc.mechanism, sc.dynamics, sc.path, sc.law
+        q_run = np.asarray(run_scenario(sc).q)
+        q_big = np.ascontiguousarray(np.tile(q_run, (-(-args.batch // len(q_run)), 1))[: args.batch])
+        n = len(q_big)
+        planar = pm.build_model(mech, params)
+        q, v, a = pm.joint_arrays(planar, pm.chain_states(mech, path, law, q_big))
+        pool = pin.ModelPool(planar.model, 1)
+        qt, vt, at = (np.asfortranarray(u.T) for u in (q, v, a))
+        d_out = np.asfortranarray(np.zeros((planar.model.nv, n)))
+        out_scpm = trajectory_dynamics(mech, params, path, law, q_big)  # compiles
+        tau_pin = pm.inverse_dynamics_batched(planar, pool, qt, vt, at, d_out, q)
+        regular = out_scpm["cond_dk"] < REGULAR_COND
+        agreement = float(np.max(pm.relative_error(tau_pin, out_scpm["tau"])[regular]))
+        ok = ok and agreement <= AGREEMENT_TOL
+        t_scpm, t_pin = [], []
+        for _ in range(args.repeats):
+            t = time.perf_counter()
+            trajectory_dynamics(mech, params, path, law, q_big)
+            t_scpm.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            pm.inverse_dynamics_batched(planar, pool, qt, vt, at, d_out, q)
+            t_pin.append(time.perf_counter() - t)
+        speedup = statistics.median(p / s for p, s in zip(t_pin, t_scpm))
+        rows.append(record(results, f"h2h_scpm_{label}", f"{label}: scpm trajectory_dynamics, end to end", t_scpm, 0.0, n))
+        rows.append(record(results, f"h2h_pin_{label}", f"{label}: Pinocchio batched, given the joint states", t_pin, 0.0, n))
+        out[label] = {
+            "states": n,
+            "regular_states": int(regular.sum()),
+            "max_rel_diff": agreement,
+            "speedup": speedup,
+            "scpm_us": rows[-2]["us_per_state"],
+            "pinocchio_us": rows[-1]["us_per_state"],
+        }
+    print_table(rows, f"head to head, interleaved rounds (target column: <= {TARGET_US:g} us per state)")
+    for label, r in out.items():
+        met = r["speedup"] >= TARGET_SPEEDUP and (label != "five_bar" or r["scpm_us"] <= TARGET_US)
+        r["target_met"] = met
+        print(
+            f"  {label}: Pinocchio / scpm per state = {r['speedup']:.2f} (median over rounds; target >= "
+            f"{TARGET_SPEEDUP:g}{f', and scpm <= {TARGET_US:g} us' if label == 'five_bar' else ''}: "
+            f"{'met' if met else 'NOT met'}); torques agree to {r['max_rel_diff']:.1e} at {r['regular_states']} "
+            f"states with cond(D_x f) < {REGULAR_COND:g}"
+        )
+    results["head_to_head"] = out
+    return ok
 
 
 # -- profile of the reduced solve ------------------------------------------------------
@@ -391,6 +460,8 @@ def main(argv=None):
         ok = pinocchio_part(
             args, results, mech, params, states, tau_b, cond, t["b_reduced"]["us_per_state"], t["c_reduced"]["us_per_state"]
         )
+        if results["pinocchio"]["installed"]:
+            ok = head_to_head(args, results) and ok
     else:
         results["pinocchio"] = {"skipped": True}
     if args.json:

@@ -1,6 +1,7 @@
 """scpm._linalg: the small-matrix routines against NumPy, and free of LAPACK calls."""
 
 import re
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -41,12 +42,19 @@ def test_det_lowers_without_custom_calls(size):
 def test_symmetric_eigen_agrees_with_lapack_on_gram_matrices_near_rank_loss(size):
     # Gram matrices A^T A as the reduced solve meets them (cond(D_x f) up to 1e9, so
     # eigenvalue ratios to 1e18), batched as in the vmapped paths and mapped as in the
-    # torque loop: V diagonalizes G to round-off of |G| and stays orthonormal.
+    # torque loop, with the fixed sweeps and stopped once converged (the torque loop's):
+    # V diagonalizes G to round-off of |G| and stays orthonormal.
     rng = np.random.default_rng(size)
     a = rng.normal(size=(64, size, size))
     a[1::2, :, 0] = a[1::2, :, 1] * (1.0 + 10.0 ** rng.uniform(-9, -3, size=(32, 1)))
     gram = np.einsum("bji,bjk->bik", a, a)
-    for run in (jax.vmap(symmetric_eigen), lambda g: jax.lax.map(symmetric_eigen, g)):
+    converged = partial(symmetric_eigen, until_converged=True)
+    for run in (
+        jax.vmap(symmetric_eigen),
+        lambda g: jax.lax.map(symmetric_eigen, g),
+        jax.vmap(converged),
+        lambda g: jax.lax.map(converged, g),
+    ):
         values, vectors = (np.asarray(v) for v in jax.jit(run)(gram))
         scale = np.abs(gram).max(axis=(1, 2))[:, None, None]
         assert (np.abs(gram @ vectors - vectors * values[:, None, :]) / scale).max() <= 1e-15 * 8 * size
@@ -55,3 +63,17 @@ def test_symmetric_eigen_agrees_with_lapack_on_gram_matrices_near_rank_loss(size
         np.testing.assert_allclose(np.sort(values, axis=1), reference, rtol=0, atol=1e-14 * scale[:, :, 0].max())
     text = jax.jit(jax.vmap(symmetric_eigen)).lower(jnp.asarray(gram)).as_text()
     assert not re.findall(r"custom_call", text)
+
+
+def test_converged_jacobi_stops_before_the_sweeps_it_does_not_need():
+    # A diagonal matrix takes no sweep (V = I exactly), where the fixed sweeps turn its
+    # columns about (each rotation of a zero a_pq by 90 degrees where a_qq < a_pp); a
+    # random Gram matrix still comes out diagonalized (the accuracy near rank loss: the
+    # test above).
+    diagonal = jnp.diag(jnp.array([3.0, 1.0, 2.0]))
+    assert np.array_equal(np.asarray(symmetric_eigen(diagonal, until_converged=True)[1]), np.eye(3))
+    assert not np.array_equal(np.asarray(symmetric_eigen(diagonal)[1]), np.eye(3))
+    a = np.random.default_rng(7).normal(size=(3, 3))
+    gram = a.T @ a
+    values, vectors = (np.asarray(v) for v in symmetric_eigen(jnp.asarray(gram), until_converged=True))
+    assert np.abs(gram @ vectors - vectors * values).max() <= 1e-14 * np.abs(gram).max()

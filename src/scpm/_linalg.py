@@ -113,7 +113,7 @@ def _rotate(a: Array, vectors: Array, p: int, q: int) -> tuple[Array, Array]:
     return a, vectors
 
 
-def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Array]:
+def symmetric_eigen(matrix: Array, sweeps: int | None = None, *, until_converged: bool = False) -> tuple[Array, Array]:
     """Eigenvalues (unsorted) and eigenvectors (columns) of a small symmetric matrix.
 
     Cyclic Jacobi rotations; one rotation is exact for 2 x 2, and the default number of
@@ -121,6 +121,14 @@ def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Ar
     are unrolled; above, one sweep (its rotations unrolled) is the body of a
     ``fori_loop``: six unrolled sweeps of a 6 x 6 matrix were two thirds of the HEXA's
     torque program.
+
+    ``until_converged``: above 2 x 2, ``sweeps`` becomes the most sweeps, and a
+    ``while_loop`` stops once every off-diagonal element is below the round-off of its
+    two diagonal elements, a_pq^2 <= eps^2 |a_pp a_qq| (the test that keeps small
+    eigenvalues to high relative accuracy). Inside a compiled per-state loop a
+    well-conditioned matrix then stops after the sweeps it needs, where a fixed count
+    does every sweep for every matrix; under vmap the batch runs until its slowest matrix
+    has converged.
     """
     size = matrix.shape[0]
     sweeps = (1 if size <= 2 else 6) if sweeps is None else sweeps
@@ -133,7 +141,16 @@ def symmetric_eigen(matrix: Array, sweeps: int | None = None) -> tuple[Array, Ar
         return a, vectors
 
     carry = (matrix, jnp.eye(size, dtype=matrix.dtype))
-    if size <= 3:
+    if until_converged and size > 2:
+        eps2 = jnp.finfo(matrix.dtype).eps ** 2
+
+        def unconverged(state):
+            k, (a, _) = state
+            off = jnp.stack([a[p, q] ** 2 - eps2 * jnp.abs(a[p, p] * a[q, q]) for p, q in pairs])
+            return (k < sweeps) & jnp.any(off > 0.0)
+
+        _, carry = jax.lax.while_loop(unconverged, lambda state: (state[0] + 1, sweep(0, state[1])), (0, carry))
+    elif size <= 3:
         for k in range(sweeps):
             carry = sweep(k, carry)
     else:

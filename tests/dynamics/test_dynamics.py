@@ -13,6 +13,7 @@ import scpm
 from scpm.dynamics.analysis import energy_balance, trajectory_dynamics, with_dynamics
 from scpm.dynamics.kinematics import chain_state, joint_coordinates
 from scpm.io.scenario import bundled_scenario, load_scenario, parse_scenario
+from scpm.mechanisms.base import cos_sin, trig_once
 from scpm.pipeline import ScenarioError, run_scenario
 from scpm.sc.integrator import velocity
 from scpm.sc.start import start_state
@@ -72,6 +73,30 @@ def test_torques_do_not_depend_on_the_chunk_layout(fig2):
         for name in ("tau", "w_a", "cond_dk", "dtheta_p"):
             np.testing.assert_allclose(part[name], whole[name][rows], rtol=1e-13, atol=0, err_msg=name)
     assert whole["tau"].shape == (5000, 2)
+
+
+def test_trig_once_changes_the_program_not_the_values():
+    # Inside trig_once (the torque loop's trace) cos_sin divides its pair by a runtime 1,
+    # so XLA keeps one copy of each sin and cos; the values and derivatives are the same
+    # bits, and the choice ends with the context, also when it is left by an exception.
+    angles = jnp.linspace(-4.0, 4.0, 9)
+
+    def pair_and_rates(u):
+        return jax.jvp(lambda a: jnp.stack(cos_sin(a)), (u,), (jnp.ones_like(u),))
+
+    def divides():  # traced afresh: jit keeps one trace per function
+        return "divide" in jax.jit(lambda u: pair_and_rates(u)).lower(angles).as_text()
+
+    plain = pair_and_rates(angles)
+    assert not divides()
+    with trig_once():
+        assert divides()
+        once = pair_and_rates(angles)
+    with pytest.raises(RuntimeError), trig_once():
+        raise RuntimeError
+    assert not divides()
+    for a, b in zip(plain, once):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
 
 
 def test_distributed_output_mass_gives_the_same_torque(asym_run):

@@ -25,7 +25,7 @@ from scpm._cache import QUICK, cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
 from scpm.dynamics.singular_limit import SingularLimit, TorqueVerdict, expansion_states, singular_limit
-from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.base import Mechanism, trig_once
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
 from scpm.sc.integrator import SimulationResult, velocity
@@ -75,9 +75,15 @@ def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law
     Returns the dict of :func:`scpm.dynamics.reduced.reduced_dynamics` plus
     ``dtheta_p`` and ``ddtheta_p`` (n_p,) [rad/s, rad/s^2].
     """
+    return _inverse_dynamics(mech, params, path, law, q, per_state=False)
+
+
+def _inverse_dynamics(mech, params, path, law, q, *, per_state: bool) -> dict:
+    """:func:`inverse_dynamics`; ``per_state`` as in :func:`scpm.dynamics.reduced._reduced_from_blocks`."""
     # The closure blocks of (12) serve (17)-(20) too: one Jacobian per sub-chain and state.
     state, blocks = _state_and_blocks(mech, path, law, q)
-    out = _reduced_from_blocks(mech, params, blocks, *(state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi")))
+    states = (state[k] for k in ("x", "dx", "ddx", "phi", "dphi", "ddphi"))
+    out = _reduced_from_blocks(mech, params, blocks, *states, per_state=per_state)
     out["dtheta_p"] = state["dphi"][:, 1:].ravel()
     out["ddtheta_p"] = state["ddphi"][:, 1:].ravel()
     return out
@@ -86,8 +92,12 @@ def inverse_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law
 def _torque_loop(mech, params, path, law, q):
     # One state per iteration of a natively compiled loop: its intermediates stay in
     # registers and cache, where vmap would stream (chunk,)-sized arrays through memory
-    # between thousands of small kernels (about 1.3-1.5x slower per state).
-    return jax.lax.map(lambda u: inverse_dynamics(mech, params, path, law, u), q)
+    # between thousands of small kernels (about 1.3-1.5x slower per state). Its many
+    # derivative passes over the same joint angles read each (cos, sin) pair, which XLA
+    # would recompute in every fused kernel that reads it (trig_once); and each state's
+    # Jacobi sweeps stop once converged (per_state).
+    with trig_once():
+        return jax.lax.map(lambda u: _inverse_dynamics(mech, params, path, law, u, per_state=True), q)
 
 
 _torque_loop_program = cached_jit(_torque_loop)

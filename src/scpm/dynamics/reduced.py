@@ -83,8 +83,17 @@ def reduced_dynamics(
     return _reduced_from_blocks(mech, params, blocks, x, dx, ddx, phi, dphi, ddphi)
 
 
-def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) -> dict[str, Array]:
-    """``reduced_dynamics`` with the sub-chains' ``closure_partition`` given (a dict of arrays stacked over the n sub-chains)."""
+def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi, *, per_state=False) -> dict[str, Array]:
+    """``reduced_dynamics`` with the sub-chains' ``closure_partition`` given (a dict of arrays stacked over the n sub-chains).
+
+    ``per_state``: for the body of a loop over single states, where the Jacobi sweeps of
+    D_x f^T D_x f stop once converged (``symmetric_eigen``'s ``until_converged``) instead
+    of running their fixed count; under vmap a batch would wait for its slowest state.
+    The eigenvalues, w_a and tau agree to round-off; the kernel t may come out of the
+    other number of sweeps with the opposite sign or, where the smallest singular value
+    of D_x f is repeated, as another unit vector of its singular subspace (t is defined
+    only up to these).
+    """
     n = mech.n
 
     def chain(i, blocks, phi_i, dphi_i, ddphi_i):
@@ -103,7 +112,7 @@ def _reduced_from_blocks(mech, params, partition, x, dx, ddx, phi, dphi, ddphi) 
     # Kernel and conditioning of D_x f from the eigenvectors V of D_x f^T D_x f; the
     # smallest singular value from the determinant, which float64 resolves to
     # eps * sigma_max (the eigenvalue would stop at sqrt(eps) * sigma_max).
-    eigenvalues, eigenvectors = symmetric_eigen(d_x_f.T @ d_x_f)
+    eigenvalues, eigenvectors = symmetric_eigen(d_x_f.T @ d_x_f, until_converged=per_state)
     smallest = jnp.argmin(eigenvalues)
     is_smallest = jnp.arange(n) == smallest
     others = jnp.where(is_smallest, 1.0, jnp.sqrt(jnp.maximum(eigenvalues, 0.0)))

@@ -14,6 +14,9 @@ inside compiled loops.
 from __future__ import annotations
 
 import abc
+import contextlib
+import contextvars
+from collections.abc import Iterator
 from typing import ClassVar
 
 import jax
@@ -201,22 +204,47 @@ def over_sub_chains(mech: Mechanism, fn, *per_chain):
     return jax.vmap(fn)(jnp.arange(mech.n), *per_chain)
 
 
-@jax.custom_jvp
 def cos_sin(angle: Array) -> tuple[Array, Array]:
     """(cos angle, sin angle), whose derivatives reuse the same two values.
 
     JAX's own rules evaluate a fresh sin for d cos and a fresh cos for d sin; under the
     nested forward-mode derivatives of the SC flow that multiplies the transcendental
-    work of every step (30 % of the RK4 step's time for the five-bar).
+    work of every step (30 % of the RK4 step's time for the five-bar). Traced inside
+    :func:`trig_once` it is :func:`cos_sin_once`.
     """
+    return cos_sin_once(angle) if _trig_once.get() else _cos_sin(angle)
+
+
+@jax.custom_jvp
+def _cos_sin(angle: Array) -> tuple[Array, Array]:
     return jnp.cos(angle), jnp.sin(angle)
 
 
-@cos_sin.defjvp
+@_cos_sin.defjvp
 def _cos_sin_jvp(primals, tangents):
     (angle,), (d_angle,) = primals, tangents
-    c, s = cos_sin(angle)
+    c, s = _cos_sin(angle)
     return (c, s), (-s * d_angle, c * d_angle)
+
+
+_trig_once: contextvars.ContextVar[bool] = contextvars.ContextVar("scpm_trig_once", default=False)
+
+
+@contextlib.contextmanager
+def trig_once() -> Iterator[None]:
+    """While tracing inside this context, every :func:`cos_sin` is :func:`cos_sin_once`.
+
+    For the bodies of per-state loops that evaluate a whole mechanism's kinematics and its
+    derivatives, many passes over the same angles (the torque loop): XLA would copy each
+    sin and cos into every fused kernel that reads it. A trace-time choice: the values are
+    the same either way (a division by an exact 1), only the compiled program differs (a
+    function jitted on its own keeps the trace it first had, inside or outside).
+    """
+    token = _trig_once.set(True)
+    try:
+        yield
+    finally:
+        _trig_once.reset(token)
 
 
 @jax.custom_jvp
