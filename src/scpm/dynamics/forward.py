@@ -97,8 +97,14 @@ def forward_dynamics(
 def forward_dynamics_batch(
     mech: Mechanism, params: DynamicParameters, x_ref: Array, z: Array, dz: Array, tau: Array
 ) -> dict[str, Array]:
-    """:func:`forward_dynamics` at every row of x_ref (N, n), z, dz (N, n + n k) and tau (N, n)."""
-    return jax.vmap(partial(forward_dynamics, mech, params))(x_ref, z, dz, tau)
+    """:func:`forward_dynamics` at every row of x_ref (N, n), z, dz (N, n + n k) and tau (N, n).
+
+    One state after the other (``lax.map``), not vmapped: the KKT solve and the singular
+    values are LAPACK calls, and batched ones split the batch over XLA:CPU's thread pool,
+    which deadlocked the HEXA's first ``scpm plan`` on a 2-core machine (every thread
+    waiting, the process idle). One matrix per call runs on the calling thread.
+    """
+    return jax.lax.map(lambda row: forward_dynamics(mech, params, *row), (x_ref, z, dz, tau))
 
 
 @cached_jit
