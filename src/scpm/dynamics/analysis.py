@@ -24,7 +24,7 @@ from scpm._arrays import CHUNKS, device_array, in_chunks
 from scpm._cache import QUICK, cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
-from scpm.dynamics.singular_limit import SingularLimit, TorqueVerdict, expansion_states, singular_limit
+from scpm.dynamics.singular_limit import SingularLimit, TorqueVerdict, expansion_states, singular_limits
 from scpm.mechanisms.base import Mechanism, trig_once
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
@@ -221,13 +221,16 @@ def torque_verdicts(
     offsets, states = in_chunks(lambda part: _expansions(mech, path, law, part), at_event, sizes=(_EVENT_CHUNK,))
     per_event = states.shape[1]
     out = trajectory_dynamics(mech, params, path, law, np.concatenate([at_event, states.reshape(-1, states.shape[-1])]))
-    for j, i in enumerate(dk):
-        rows = slice(len(dk) + j * per_event, len(dk) + (j + 1) * per_event)
+    expansion = {k: out[k][len(dk) :].reshape(len(dk), per_event, *out[k].shape[1:]) for k in ("d_x_f", "rhs", "d_theta_f")}
+    limits = singular_limits(
+        np.array([result.events[i].t for i in dk]), offsets, expansion["d_x_f"], expansion["rhs"], expansion["d_theta_f"]
+    )
+    for j, (i, limit) in enumerate(zip(dk, limits)):
         verdicts[i] = EventDynamics(
             consistency_residual=float(out["consistency"][j]),
             kernel=np.asarray(out["kernel"][j]),
             cond_dk=float(out["cond_dk"][j]),
-            limit=singular_limit(result.events[i].t, offsets[j], out["d_x_f"][rows], out["rhs"][rows], out["d_theta_f"][rows]),
+            limit=limit,
         )
     return verdicts
 
