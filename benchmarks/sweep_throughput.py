@@ -1,8 +1,9 @@
 """Benchmark: sweep throughput, five-bar trajectories x RK4 steps, events and torques included.
 
-Target: 10 000 trajectories x 1 000 RK4 steps >= 1.0e7 steps/s on the 2-core machine,
-and the ratio to one trajectory of the C reference (``benchmarks/sc_rk4_vs_c.py``,
-imported, not copied). The sweep is the demo scenario (a = l = m = 1 m, line y = 1 m,
+Target (issue 18): end-to-end steps/s >= 0.5 x the ceiling printed last, measured in the
+same run; with ``--no-dynamics`` (no torques) against the RK4-only ceiling. Also printed:
+the ratio to one trajectory of the C reference (``benchmarks/sc_rk4_vs_c.py``, imported,
+not copied). The sweep is the demo scenario (a = l = m = 1 m, line y = 1 m,
 10 s at 0.01 s, the paper's masses) over start points s in [-0.69, 0.69] and rates b,
 chunks of ``--chunk`` runs; timed after compilation, per chunk:
 
@@ -21,6 +22,11 @@ states per loop step does not lower that cost on XLA:CPU: 32 states per step too
 Usage::
 
     python benchmarks/sweep_throughput.py [--runs 10000] [--steps 1000] [--chunk 256] [--workers 2]
+        [--no-dynamics] [--batching map|vmap]
+
+``--batching`` chooses how the compiled programs map over runs and queries
+(:mod:`scpm._batching`; by default ``map`` on a CPU, ``vmap`` on an accelerator), to time
+one against the other on the backend JAX sees.
 """
 
 from __future__ import annotations
@@ -43,7 +49,8 @@ from sc_rk4_vs_c import CReference, setup
 from scpm.io.sweep_file import parse_sweep
 from scpm.pipeline.sweep import run_chunk
 
-TARGET = 1.0e7
+TARGET = 0.5
+"""End to end / ceiling, issue 18."""
 
 
 def _timed(fn) -> float:
@@ -58,13 +65,20 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--chunk", type=int, default=256)
     ap.add_argument("--workers", type=int, default=2, help="chunks at once, in threads (XLA releases the GIL)")
+    ap.add_argument("--no-dynamics", action="store_true", help="no [dynamics]: no torques, the RK4-only ceiling")
+    ap.add_argument("--batching", choices=("map", "vmap"), help="lax.map or vmap over runs (default: by backend)")
     args = ap.parse_args(argv)
+    if args.batching:
+        os.environ["SCPM_BATCHING"] = args.batching  # read when the sweep's runs are set up
+    print(f"backend {jax.default_backend()}, batching {args.batching or 'by backend'}")
     import tomllib
 
     from scpm.io.scenario import bundled_scenario
 
     base = tomllib.loads(bundled_scenario("demo").read_text())
     base["motion"]["duration"] = args.steps * 0.01
+    if args.no_dynamics:
+        del base["dynamics"]
     per_side = int(np.ceil(np.sqrt(args.runs)))
     sweep = parse_sweep(
         {
@@ -136,7 +150,6 @@ def main(argv=None) -> int:
         c_times = [cref.run(mech, path, law, q0, args.steps * 100)[0] for _ in range(5)]
     c_rate = args.steps * 100 / statistics.median(c_times)
     print(f"C reference, one trajectory (RK4 + projection only): {c_rate:.3g} steps/s; sweep / C = {rate / c_rate:.2f}")
-    print(f"target >= {TARGET:.1e} steps/s: {'met' if rate >= TARGET else 'NOT met'}")
 
     # The ceiling: what one lane-step must cost at least, whatever the batching. Each of
     # the target's steps needs an RK4 step and, with torques at every sample, one solve of
@@ -170,13 +183,16 @@ def main(argv=None) -> int:
     def torques():
         return jax.block_until_ready(inverse_dynamics_batch(mech, params, path, law, qs))
 
-    torques()
-    tau = statistics.median(_timed(torques) for _ in range(15)) / len(qs)
+    if args.no_dynamics:
+        tau, what = 0.0, f"RK4 step {rk4 * 1e6:.3f} us"
+    else:
+        torques()
+        tau = statistics.median(_timed(torques) for _ in range(15)) / len(qs)
+        what = f"RK4 step {rk4 * 1e6:.3f} us + torques {tau * 1e6:.3f} us per state"
     ceiling = 2.0 / (rk4 + tau)
-    print(
-        f"ceiling on 2 cores (RK4 step {rk4 * 1e6:.3f} us + torques {tau * 1e6:.3f} us per state, "
-        f"perfect scaling, no measures, no events): {ceiling:.3g} steps/s = {ceiling / TARGET:.2f} x the target"
-    )
+    print(f"ceiling on 2 cores ({what}, perfect scaling, no measures, no events): {ceiling:.3g} steps/s")
+    ratio = rate / ceiling
+    print(f"end to end / ceiling = {ratio:.2f} (target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})")
     return 0
 
 

@@ -75,10 +75,12 @@ def unload_all() -> None:
 @functools.cache
 def _environment_digest() -> str:
     """What a stored executable depends on besides its function: an edit of scpm's source,
-    another JAX, other XLA flags, another CPU (the code is compiled for its features) or
-    another number of usable cores (XLA:CPU partitions parallel loops by it)."""
+    another JAX, other XLA flags, another backend (a GPU's program does not run on the CPU),
+    another CPU (the code is compiled for its features) or another number of usable cores
+    (XLA:CPU partitions parallel loops by it)."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-    digest = hashlib.sha256(f"{jax.__version__} {os.environ.get('XLA_FLAGS', '')} {platform.machine()} {cores}".encode())
+    where = f"{jax.default_backend()} {platform.machine()} {cores}"
+    digest = hashlib.sha256(f"{jax.__version__} {os.environ.get('XLA_FLAGS', '')} {where}".encode())
     try:
         with open("/proc/cpuinfo", "rb") as fh:
             digest.update(next((line for line in fh if line.startswith(b"flags")), b""))

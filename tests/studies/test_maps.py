@@ -214,7 +214,13 @@ def test_default_extent_holds_every_reachable_position(name, rng):
     if name == "linear_delta":  # along the towers
         x[:, 2] = rng.uniform(-0.2, 1.0, count)
     inside = x[np.asarray(_reachable(mech, jnp.asarray(x)))][:, :2]
-    assert len(inside) > 100, f"{name}: too few reachable samples ({len(inside)})"
+    if len(inside) <= 100:  # seen once in CI (legs/arm, 0 of 200 000), not reproduced: say what the margins were
+        margins = np.asarray(jax.vmap(mech.reach_margin)(jnp.asarray(x)))
+        raise AssertionError(
+            f"{name}: too few reachable samples ({len(inside)}); margins {margins.dtype}, "
+            f"{np.isnan(margins).sum()} NaN, range [{np.nanmin(margins):.3g}, {np.nanmax(margins):.3g}], "
+            f"unjitted reachable {int(np.sum(np.all(margins >= 0.0, axis=1)))}, x range [{x.min():.3g}, {x.max():.3g}]"
+        )
     xmin, xmax, ymin, ymax = default_extent(mech)
     assert np.all((inside[:, 0] >= xmin) & (inside[:, 0] <= xmax) & (inside[:, 1] >= ymin) & (inside[:, 1] <= ymax)), name
     spread = np.ptp(inside, axis=0)

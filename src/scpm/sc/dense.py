@@ -20,6 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from scpm._arrays import in_chunks
+from scpm._batching import default_batching
 from scpm._cache import QUICK, cached_jit
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
@@ -116,9 +117,25 @@ def locate_one(
     return bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip)
 
 
-@cached_jit(static_argnames=("correction_iterations",), compiler_options=QUICK)
+@cached_jit(static_argnames=("correction_iterations", "batching"), compiler_options=QUICK)
 def _locate(
-    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, row, correction_iterations
+    mech,
+    path,
+    law,
+    window,
+    first,
+    last,
+    t0,
+    step,
+    lo,
+    hi,
+    which,
+    derivative,
+    locate,
+    time_tol,
+    row,
+    correction_iterations,
+    batching,
 ):
     def one(query, skip):
         window, first, lo, hi, which, derivative = query
@@ -141,7 +158,7 @@ def _locate(
             correction_iterations,
         )
 
-    return over_queries(one, (window, first, lo, hi, which, derivative), row)
+    return over_queries(one, (window, first, lo, hi, which, derivative), row, batching)
 
 
 class DenseOutput:
@@ -176,6 +193,7 @@ class DenseOutput:
         self.last = len(q) - 1
         self.correction_iterations = correction_iterations
         self.time_tol = float(time_tol)
+        self.batching = default_batching()
 
     def __call__(self, t) -> np.ndarray:
         """q at time(s) t [s]: shape (n+1,) for a scalar, (len(t), n+1) for an array."""
@@ -206,6 +224,7 @@ class DenseOutput:
                 np.asarray(self.time_tol),
                 row,
                 correction_iterations=self.correction_iterations,
+                batching=self.batching,
             )
 
         which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)

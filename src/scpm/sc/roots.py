@@ -15,6 +15,8 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from scpm._batching import over_batch
+
 
 def hermite(va, ra, vb, rb, width, u):
     """The cubic Hermite interpolant p of a measure on [a, a + width] [s] from its values
@@ -193,17 +195,19 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
     return out["root"], out["at_lo"], out["k"]
 
 
-def over_queries(one, queries, row):
-    """``one(query, skip)`` over the leading axis of the pytree ``queries``, one query after the other.
+def over_queries(one, queries, row, batching: str = "map"):
+    """``one(query, skip)`` over the leading axis of the pytree ``queries``.
 
-    Each query runs its own loop, so its passes are its own: vmapped, every query would
-    run as many passes as the slowest of its chunk, and a multiple root, where the polish
-    falls back to bisection, takes several times the passes of a simple one. ``row``
-    (int, one per query) numbers the queries: ``in_chunks`` pads a chunk by repeating its
-    last row, and a query whose row repeats the one before it is padding, skipped.
+    With ``batching = "map"`` (a CPU's, :mod:`scpm._batching`) one query after the other:
+    each runs its own loop, so its passes are its own, where vmapped every query would run
+    as many passes as the slowest of its chunk (a multiple root, where the polish falls
+    back to bisection, takes several times the passes of a simple one). With ``"vmap"``
+    (an accelerator's) all at once. ``row`` (int, one per query) numbers the queries:
+    ``in_chunks`` pads a chunk by repeating its last row, and a query whose row repeats
+    the one before it is padding, skipped.
     """
     skip = jnp.concatenate([jnp.zeros(1, bool), row[1:] == row[:-1]])
-    return jax.lax.map(lambda query: one(*query), (queries, skip))
+    return over_batch(lambda query: one(*query), (queries, skip), batching)
 
 
 __all__ = ["HERMITE_NEWTON", "bracketed_root", "hermite", "hermite_root", "over_queries"]

@@ -5,8 +5,9 @@ each run in Python. Here a chunk of B runs that share their static structure (me
 kind, path kind, time law, number of steps, correction, dynamics layout) is one
 compiled program over the stacked pytrees of the runs:
 
-1. ``lax.map`` over the runs of the compiled RK4 loop (``integrate_fixed``), each run one
-   native loop (vectorising several runs per loop was slower on XLA:CPU), with the
+1. the compiled RK4 loop (``integrate_fixed``) over the runs, on a CPU by ``lax.map``,
+   each run one native loop (vectorising several runs per loop was slower on XLA:CPU),
+   on an accelerator vmapped (:mod:`scpm._batching`), with the
    per-sample event measures, closure residual, cond(D_x f) and, with dynamics, the
    torques of (17)-(20) at every sample, reduced to the run's peak |tau|, min/max
    cond and max residual inside the program;
@@ -33,6 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from scpm._arrays import in_chunks
+from scpm._batching import default_batching, over_batch
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
 from scpm.dynamics.singular_limit import expansion_states, singular_limits
@@ -55,6 +57,8 @@ class Structure:
     stop_at_stationary: bool
     event_options: EventOptions
     with_dynamics: bool
+    batching: str = dataclasses.field(default_factory=default_batching)
+    """How the programs map over runs and queries (:data:`scpm._batching.MODES`)."""
 
 
 def _cond(mech, path, q):
@@ -67,8 +71,8 @@ def _cond(mech, path, q):
     return sigma_max / jnp.maximum(sigma_min, sigma_max * jnp.finfo(q.dtype).eps ** 2 + tiny)
 
 
-@cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary"))
-def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_iterations, stop_at_stationary):
+@cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "batching"))
+def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_iterations, stop_at_stationary, batching="map"):
     """Integrate a batch of runs and reduce each to its summary numbers.
 
     Parameters
@@ -78,6 +82,8 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
     q0 : Array, shape (B, n+1)
     step : Array, shape (B,)
         RK4 step of each run [s].
+    batching : str
+        ``map`` (a CPU's) or ``vmap`` (an accelerator's), :mod:`scpm._batching`.
 
     Returns
     -------
@@ -120,16 +126,35 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
             out["t_peak_tau"] = jnp.argmax(peak) * step
         return out
 
-    return jax.lax.map(one, (mech, path, law, params, q0, step))
+    return over_batch(one, (mech, path, law, params, q0, step), batching)
 
 
 # -- dense output over candidates of many runs --------------------------------------------
-@cached_jit(static_argnames=("correction_iterations",))
+@cached_jit(static_argnames=("correction_iterations", "batching"))
 def _locate_many(
-    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, row, *, correction_iterations
+    mech,
+    path,
+    law,
+    window,
+    first,
+    last,
+    t0,
+    step,
+    lo,
+    hi,
+    which,
+    derivative,
+    locate,
+    time_tol,
+    row,
+    *,
+    correction_iterations,
+    batching,
 ):
     queries = (mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol)
-    return over_queries(lambda query, skip: locate_one(*query, skip, correction_iterations=correction_iterations), queries, row)
+    return over_queries(
+        lambda query, skip: locate_one(*query, skip, correction_iterations=correction_iterations), queries, row, batching
+    )
 
 
 BLOCK = 128
@@ -140,13 +165,14 @@ compiles once per structure (its compilation costs seconds; the calls are cheap)
 class _Dense:
     """Dense output for query times of many runs: each query carries its run's model and sample window."""
 
-    def __init__(self, models, q, n_valid, step, correction_iterations, time_tol):
+    def __init__(self, models, q, n_valid, step, correction_iterations, time_tol, batching: str | None = None):
         self.models = models  # (mech, path, law), leaves (B, ...) as NumPy
         self.q = q  # (B, N+1, n+1)
         self.n_valid = n_valid
         self.step = step  # (B,)
         self.correction_iterations = correction_iterations
         self.time_tol = float(time_tol)
+        self.batching = default_batching() if batching is None else batching
 
     def _run(self, runs, lo, hi, which, derivative, locate: bool):
         columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
@@ -177,6 +203,7 @@ class _Dense:
             np.full(len(runs), self.time_tol),
             row,
             correction_iterations=self.correction_iterations,
+            batching=self.batching,
         )
 
     def describe(self, runs, times):
@@ -207,7 +234,9 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
         Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact`` (strings),
         and for DK events the fields of :class:`scpm.dynamics.singular_limit.SingularLimit`.
     """
-    dense = _Dense(models, q, n_valid, step, structure.correction_iterations, structure.event_options.time_tol)
+    dense = _Dense(
+        models, q, n_valid, step, structure.correction_iterations, structure.event_options.time_tol, structure.batching
+    )
     t = np.arange(measures.shape[1])[None, :] * step[:, None]
     found = locate_events(dense, t, measures[:, :, :2], n_valid, status == Status.STATIONARY_POINT, structure.event_options)
     verdicts = _verdicts(dense, params, found) if params is not None else {}

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -27,6 +28,7 @@ import numpy as np
 from jax import Array
 
 from scpm._arrays import device_array
+from scpm._batching import default_batching
 from scpm._linalg import symmetric_eigen
 from scpm.errors import ArgumentError
 from scpm.mechanisms.base import Mechanism
@@ -131,12 +133,16 @@ def point_measures(mech: Mechanism, x: Array, working_mode: Array) -> dict[str, 
 
 
 BLOCK = 128
-"""Points per vectorised block: a block's intermediates stay in cache, where one vmap over
-the whole grid would stream every intermediate array of 1e6 points through memory (6x slower)."""
+"""Points per vectorised block on a CPU: a block's intermediates stay in cache, where one vmap
+over the whole grid would stream every intermediate array of 1e6 points through memory (6x slower)."""
+
+ACCELERATOR_BLOCK = 65536
+"""Points per vectorised block on an accelerator (``batching = "vmap"``, :mod:`scpm._batching`):
+enough lanes to fill a GPU, a bounded share of its memory."""
 
 
-@jax.jit
-def _grid_measures(mech, axes: tuple, fixed: Array, free: Array, working_mode: Array):
+@partial(jax.jit, static_argnames=("batching",))
+def _grid_measures(mech, axes: tuple, fixed: Array, free: Array, working_mode: Array, batching: str = "map"):
     """point_measures over the Cartesian product of ``axes``; shape (len(axes[-1]), ..., len(axes[0]))."""
     # Meshgrid inside the program: the 1e6 points never cross the host boundary.
     mesh = jnp.meshgrid(*axes[::-1], indexing="ij")[::-1]  # last axis varies fastest
@@ -145,7 +151,8 @@ def _grid_measures(mech, axes: tuple, fixed: Array, free: Array, working_mode: A
     for column, values in zip(free, mesh):
         coords = coords.at[..., column].set(values)
     flat = coords.reshape(-1, fixed.shape[0])
-    out = jax.lax.map(lambda x: point_measures(mech, x, working_mode), flat, batch_size=BLOCK)
+    block = ACCELERATOR_BLOCK if batching == "vmap" else BLOCK
+    out = jax.lax.map(lambda x: point_measures(mech, x, working_mode), flat, batch_size=block)
     return {k: v.reshape(shape + v.shape[1:]) for k, v in out.items()}
 
 
@@ -224,7 +231,12 @@ def singularity_map(
     per_mode = [
         jax.device_get(
             _grid_measures(
-                mech, tuple(device_array(a) for a in axes), device_array(fixed), device_array(free), device_array(mode)
+                mech,
+                tuple(device_array(a) for a in axes),
+                device_array(fixed),
+                device_array(free),
+                device_array(mode),
+                batching=default_batching(),
             )
         )
         for mode in modes

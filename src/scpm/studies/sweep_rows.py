@@ -176,6 +176,7 @@ def _simulate_padded(runs: list[SweepRun], q0: np.ndarray, structure: Structure,
         n_steps=structure.n_steps,
         correction_iterations=structure.correction_iterations,
         stop_at_stationary=structure.stop_at_stationary,
+        batching=structure.batching,
     )
     out = {k: np.asarray(v)[:count] for k, v in out.items()}
     models = jax.tree_util.tree_map(lambda leaf: leaf[:count], models)
