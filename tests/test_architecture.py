@@ -11,7 +11,7 @@ import scpm
 ROOT = Path(scpm.__file__).parent
 
 LAYERS = [
-    {"_arrays", "_cache", "_files", "_linalg", "_pytree", "errors"},  # shared helpers, no science
+    {"_arrays", "_batching", "_cache", "_files", "_linalg", "_pytree", "errors"},  # shared helpers, no science
     {"se3", "paths", "mechanisms"},  # geometry
     {"sc"},
     {"dynamics"},

@@ -73,17 +73,18 @@ def test_event_roots_vmapped_equal_the_roots_one_after_the_other(five_bar, line_
     np.testing.assert_allclose(at_once, one_by_one, rtol=0, atol=1e-12)
 
 
-def test_a_singularity_map_vmapped_equals_the_blocked_map(five_bar):
-    import jax.numpy as jnp
+def test_a_singularity_map_vmapped_equals_the_blocked_map(five_bar, monkeypatch):
+    from scpm.studies.maps import singularity_map
 
-    from scpm.studies.maps import _grid_measures
-
-    axes = (jnp.linspace(-1.5, 1.5, 41), jnp.linspace(0.2, 1.8, 37))
-    args = (five_bar, axes, jnp.zeros(2), jnp.asarray([0, 1]), jnp.asarray([1, -1]))
-    blocked, vmapped = _grid_measures(*args, batching="map"), _grid_measures(*args, batching="vmap")
-    assert np.any(np.asarray(blocked["reachable"])) and not np.all(np.asarray(blocked["reachable"]))
+    axes = (np.linspace(-1.5, 1.5, 41), np.linspace(0.2, 1.8, 37))
+    maps = {}
+    for batching in ("map", "vmap"):
+        monkeypatch.setenv("SCPM_BATCHING", batching)
+        maps[batching] = singularity_map(five_bar, axes, modes=[[1, -1]]).arrays
+    blocked, vmapped = maps["map"], maps["vmap"]
+    assert np.any(blocked["reachable"]) and not np.all(blocked["reachable"])
     for key in blocked:
-        np.testing.assert_allclose(np.asarray(vmapped[key]), np.asarray(blocked[key]), rtol=1e-12, atol=1e-14, err_msg=key)
+        np.testing.assert_allclose(vmapped[key], blocked[key], rtol=1e-12, atol=1e-14, err_msg=key)
 
 
 def test_the_batching_follows_the_backend_unless_chosen(monkeypatch):
