@@ -7,7 +7,8 @@ into a temporary sibling folder that replaces the old folder in one step when co
 failure leaves the previous folder as it was. The CLI's handler of SIGINT and SIGTERM
 (:func:`interrupt`) holds a signal that arrives while the renames or the clean-up run
 (:func:`deferred_interrupts`) and raises it as :class:`scpm.errors.Interrupted` after
-them.
+them. A signal that lands where Python swallows the exception (a gc callback) is sent
+again (:func:`resend_swallowed`).
 """
 
 from __future__ import annotations
@@ -16,6 +17,9 @@ import contextlib
 import os
 import re
 import shutil
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path as FilePath
 
@@ -35,6 +39,26 @@ def interrupt(signum: int, frame=None) -> None:
     raise Interrupted(signum)
 
 
+def resend_swallowed(unraisable) -> bool:
+    """For ``sys.unraisablehook``: an :class:`Interrupted` (any ``KeyboardInterrupt``) that
+    :func:`interrupt` raised where Python cannot pass it on, and would only print it as
+    "Exception ignored in ..." and carry on (the signal landed in a gc callback, such as
+    JAX's ``_xla_gc_callback``, or in a ``__del__``), is sent again 10 ms later from
+    another thread, to land in code that can raise it. True where it was one (nothing is
+    printed), False for the previous hook to report."""
+    if not (isinstance(unraisable.exc_type, type) and issubclass(unraisable.exc_type, KeyboardInterrupt)):
+        return False
+    signum = getattr(unraisable.exc_value, "signum", signal.SIGINT)
+
+    def resend() -> None:
+        time.sleep(0.01)  # the gc pass or the finalizer is over by then
+        os.kill(os.getpid(), signum)
+
+    # a daemon: a process that ends meanwhile does not wait for it
+    threading.Thread(target=resend, name="scpm-resend-signal", daemon=True).start()
+    return True
+
+
 @contextlib.contextmanager
 def deferred_interrupts() -> Iterator[None]:
     """A section that :func:`interrupt` does not break into: a signal that arrives within
@@ -48,6 +72,36 @@ def deferred_interrupts() -> Iterator[None]:
         if not _deferring and _pending is not None:
             signum, _pending = _pending, None
             raise Interrupted(signum)
+
+
+@contextlib.contextmanager
+def held_interrupts() -> Iterator[list[int]]:
+    """A section that :func:`interrupt` does not break into and that raises nothing after:
+    the signal that arrived within it, if any, is in the yielded list when it ends, for
+    the caller to act on (one that is already handling an interrupt takes a second one as
+    the same)."""
+    global _deferring, _pending
+    held: list[int] = []
+    outer, _pending = _pending, None  # an enclosing section's signal stays that section's
+    _deferring += 1
+    try:
+        yield held
+    finally:
+        _deferring -= 1
+        if _pending is not None:
+            held.append(_pending)
+        _pending = outer
+
+
+@contextlib.contextmanager
+def handed_over() -> Iterator[None]:
+    """A section that swaps signal handlers: a SIGINT or SIGTERM that :func:`interrupt`
+    receives within it is sent again when it ends, to whichever handler is in place then
+    (:func:`signal.raise_signal`), so that none is lost or goes to a handler on its way out."""
+    with held_interrupts() as held:
+        yield
+    for signum in held:
+        signal.raise_signal(signum)
 
 
 def temporary_sibling(file: str | os.PathLike) -> FilePath:

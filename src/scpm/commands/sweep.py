@@ -4,7 +4,9 @@ Writes ``DIR/summary.csv`` (one row per run), ``DIR/chunks/*.json`` (per-chunk r
 for ``--resume``), ``DIR/sweep.json`` and ``DIR/summary.png``. Over a folder of finished
 results the sweep computes in ``.DIR.sweep-partial`` beside it and replaces ``DIR`` when
 done (:func:`scpm.io.sweep_output.working_folder`); an interrupt keeps the finished
-chunks for ``--resume`` and says where they are.
+chunks for ``--resume`` and says where they are. With ``--workers N`` an interrupt ends
+the command at once: the chunks not started are cancelled, and the ones in flight (an
+XLA computation cannot be stopped midway) are abandoned, their rows not written.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    from scpm._files import deferred_interrupts, recover, replace_folder
+    from scpm._files import deferred_interrupts, held_interrupts, recover, replace_folder
     from scpm.errors import Interrupted, OutputError
     from scpm.io.sweep_file import load_sweep
     from scpm.io.sweep_output import run_sweep, working_folder
@@ -53,7 +55,8 @@ def run(args) -> int:
             file, figure = out / file.name, out / figure.name
     except KeyboardInterrupt as exc:
         interrupted = exc if isinstance(exc, Interrupted) else Interrupted()
-        interrupted.note = _kept(work, out, sweep, existed)
+        with held_interrupts():  # a second signal while the chunks are counted is the same interrupt
+            interrupted.note = _kept(work, out, sweep, existed)
         raise interrupted from None
     except OSError as exc:
         raise OutputError(f"--out: cannot write the sweep's results to {work} ({exc.strerror or exc})") from exc

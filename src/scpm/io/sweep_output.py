@@ -13,6 +13,7 @@ so that the finished results stay as they were until then (:func:`working_folder
 
 from __future__ import annotations
 
+import contextlib
 import json
 import shutil
 from pathlib import Path as FilePath
@@ -157,12 +158,12 @@ def run_sweep(
     todo = prepare_output(out, sweep, resume=resume)
     total = sum(len(sweep.chunk_runs(i)) for i in todo)
     bar = tqdm(total=total, unit="run", desc=sweep.name, disable=not progress, dynamic_ncols=True)
-    try:
-        for index, rows in compute_chunks(sweep, todo, scheduler=scheduler, workers=workers):
+    # closing: an interrupt while a chunk is written stops the computing of the others now,
+    # not when the suspended generator is collected (in threads: the pending chunks are cancelled)
+    with bar, contextlib.closing(compute_chunks(sweep, todo, scheduler=scheduler, workers=workers)) as computed:
+        for index, rows in computed:
             write_chunk(out, sweep, index, rows)
             bar.update(len(rows))
-    finally:
-        bar.close()
     rows = collect_rows(out, sweep)
     return write_table(out / "summary.csv", sweep, rows), rows, todo
 

@@ -10,7 +10,7 @@ scpm[distributed]``.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor, as_completed
 
 from scpm import _cache
@@ -20,8 +20,9 @@ from scpm.pipeline.sweep import SweepPlan, run_chunk
 
 def compute_chunks(
     sweep: SweepPlan, chunks: Iterable[int], *, scheduler: str | None = None, workers: int = 1
-) -> Iterator[tuple[int, list[dict]]]:
-    """Yield (chunk index, rows) of each of ``chunks`` as it finishes.
+) -> Generator[tuple[int, list[dict]], None, None]:
+    """Yield (chunk index, rows) of each of ``chunks`` as it finishes (close the generator
+    to stop early: in threads, the chunks not started are then cancelled).
 
     Parameters
     ----------
@@ -37,14 +38,37 @@ def compute_chunks(
     if scheduler:
         yield from _on_cluster(sweep, chunks, scheduler)
     elif workers > 1:
-        # XLA runs with the GIL released: threads put both cores to work on two chunks.
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(run_chunk, sweep, i): i for i in chunks}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
+        yield from _in_threads(sweep, chunks, workers)
     else:
         for index in chunks:
             yield index, run_chunk(sweep, index)
+
+
+def _in_threads(sweep: SweepPlan, chunks: Iterable[int], workers: int) -> Iterator[tuple[int, list[dict]]]:
+    """Yield (chunk index, rows) as the chunks finish in ``workers`` threads (in the order
+    they finish). XLA runs with the GIL released: threads put both cores to work on two chunks.
+
+    Stopped early (an interrupt or an error where the rows are consumed, or the generator
+    closed), the chunks not yet started are cancelled and the call returns at once: the
+    ones in flight cannot be stopped in the middle of an XLA computation, and finish in
+    their threads with nobody to take their rows (a process that exits then waits for
+    them, unless it ends with ``os._exit`` as the interrupted console script does).
+    """
+    from scpm._files import held_interrupts
+
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="scpm-sweep")
+    finished = False
+    try:
+        futures = {pool.submit(run_chunk, sweep, i): i for i in chunks}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown()  # every chunk is done: the threads only end
+        else:
+            with held_interrupts():  # a second signal is the same interrupt: it must not leave the queue running
+                pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _task(sweep: SweepPlan, index: int, cache_folder: str | None) -> list[dict]:
