@@ -154,3 +154,25 @@ def test_a_crossing_of_the_samples_is_kept_where_the_dense_outputs_ends_share_a_
         near = np.abs(located.t - event.t) <= 0.01 + 1e-12
         assert near.any(), f"the crossing at {event.t:.6f} s is lost"
         assert on_samples[near].any(), f"the crossing at {event.t:.6f} s is not placed on a sample"
+
+
+def test_candidates_screened_in_parts_equal_one_screen_of_all_samples(monkeypatch):
+    """Long runs are screened CANDIDATE_COLUMNS samples at a time (bounded temporaries): the
+    candidates, their order included, are those of one screen, over random measures with
+    zeros, several runs of different lengths and parts as short as one sample."""
+    from scpm.sc import events
+
+    rng, found = np.random.default_rng(11), 0
+    for trial in range(200):
+        runs, samples = int(rng.integers(1, 5)), int(rng.integers(2, 300))
+        measures = np.cumsum(rng.standard_normal((runs, samples, 2)), axis=1) * rng.choice([1.0, 0.01])
+        measures[rng.random(measures.shape) < 0.05] = 0.0
+        n_valid = rng.integers(1, samples + 1, runs)
+        monkeypatch.setattr(events, "CANDIDATE_COLUMNS", samples + 10)
+        whole = events._candidates(measures, n_valid, 0.05)
+        monkeypatch.setattr(events, "CANDIDATE_COLUMNS", int(rng.integers(1, 40)))
+        parts = events._candidates(measures, n_valid, 0.05)
+        for a, b in zip(whole, parts):
+            assert a.dtype == b.dtype and np.array_equal(a, b), trial
+        found += len(whole[0])
+    assert found > 1000, "the measures have candidates to compare"

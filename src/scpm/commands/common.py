@@ -51,9 +51,35 @@ RESULT_NAMES = frozenset(
 (but these, the ``extra`` names of a command and scpm's temporary files) is not replaced."""
 
 
+M_ARENA_MAX = -8
+"""glibc's ``mallopt`` parameter of the number of malloc arenas (malloc.h)."""
+
+MALLOC_ARENAS = 2
+"""Arenas of a command's process. glibc gives each thread that allocates its own arena (up
+to 8 per core), and XLA's compiler and runtime threads keep theirs, about 45 MB of
+resident memory among them after a first run's compilations; two serve a 2-core run's
+threads as fast."""
+
+
+def limit_malloc_arenas(arenas: int = MALLOC_ARENAS) -> None:
+    """Cap glibc's malloc arenas for the threads created from now on (``MALLOC_ARENA_MAX``,
+    where set, wins); nothing where the C library is not glibc."""
+    if "MALLOC_ARENA_MAX" in os.environ:
+        return
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).mallopt(M_ARENA_MAX, arenas)
+    except (OSError, AttributeError):  # not glibc (macOS, Windows, musl): their own allocators
+        pass
+
+
 def enable_caches() -> None:
-    """Persist compiled programs between runs (``SCPM_CACHE_DIR`` overrides the folder)."""
+    """Persist compiled programs between runs (``SCPM_CACHE_DIR`` overrides the folder), and
+    cap the process's malloc arenas (:func:`limit_malloc_arenas`)."""
     from scpm import _cache
+
+    limit_malloc_arenas()
 
     folder = os.environ.get("SCPM_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "scpm"

@@ -189,7 +189,8 @@ class DenseOutput:
         self.t_span = (float(t[0]), float(t[-1]))
         self.model = (mech, path, law)
         self.t0, self.step = float(t[0]), float(t[1] - t[0])
-        self.samples = np.concatenate([q, np.repeat(q[-1:], max(WINDOW - len(q), 0), axis=0)])
+        # q itself where it holds a whole window (a long run's samples are not copied)
+        self.samples = q if len(q) >= WINDOW else np.concatenate([q, np.repeat(q[-1:], WINDOW - len(q), axis=0)])
         self.last = len(q) - 1
         self.correction_iterations = correction_iterations
         self.time_tol = float(time_tol)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import itertools
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -215,34 +216,68 @@ class LocatedEvents:
 _MEASURES = (EventSource.DK, EventSource.IK)  # measure index 0 and 1 of the dense output
 
 
+CANDIDATE_COLUMNS = 65536
+"""Samples screened for candidates at once: a long run's temporaries (signs, magnitudes,
+masks of every sample) stay a few MB, not several times its measures."""
+
+
 def _candidates(measures: np.ndarray, n_valid: np.ndarray, screen: float):
     """Sample brackets to refine, for every run at once.
 
     A sign change in [k, k+1] gives a crossing candidate at k, a small local minimum of
     |measure| at k a touching candidate, an exact zero at an inner sample a crossing.
-    Returns (run, sample k, measure index, touching) arrays, one entry per candidate.
+    Returns (run, sample k, measure index, touching) arrays, one entry per candidate,
+    ordered by measure, then by kind of candidate, then by run and sample.
     """
-    runs, ks, which, touching = [], [], [], []
-    k = np.arange(measures.shape[1])[None, :]
-    for index in range(len(_MEASURES)):
-        values = measures[:, :, index]
-        sign = np.sign(values)
-        pair_ok = (k[:, :-1] + 1) < n_valid[:, None]
-        crossing = (sign[:, :-1] * sign[:, 1:] < 0) & pair_ok
-        mag = np.abs(values)
-        inner_ok = (k[:, 1:-1] >= 1) & (k[:, 1:-1] < n_valid[:, None] - 1)
-        left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
-        is_min = (mid <= left) & (mid < right) & (mid < screen)
-        same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
-        touch = is_min & same & inner_ok
-        exact = (sign[:, 1:-1] == 0) & inner_ok
-        for mask, offset, is_touch in ((crossing, 0, False), (touch, 1, True), (exact, 1, False)):
-            r, c = np.nonzero(mask)
-            runs.append(r)
-            ks.append(c + offset)
-            which.append(np.full(len(r), index))
-            touching.append(np.full(len(r), is_touch))
+    columns = measures.shape[1]
+    # per (measure, kind of candidate): the (runs, samples) found in each part of the samples
+    groups: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in range(3 * len(_MEASURES))]
+    for start in range(0, columns - 1, CANDIDATE_COLUMNS):
+        # the pairs (j, j + 1) and triples (j, j + 1, j + 2) that begin at j in [start, stop)
+        stop = min(start + CANDIDATE_COLUMNS, columns - 1)
+        part = measures[:, start : stop + 2]
+        for index in range(len(_MEASURES)):
+            for slot, found in enumerate(_part_candidates(part[:, :, index], start, stop, n_valid, screen)):
+                groups[3 * index + slot].append(found)
+    runs, ks, which, touching = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0, bool)]
+    for group, (index, is_touch) in zip(groups, itertools.product(range(len(_MEASURES)), CANDIDATE_KINDS)):
+        r, c = (np.concatenate([found[i] for found in group]) for i in (0, 1))
+        if len(group) > 1:  # parts of several runs: one screen's order, by run, then sample
+            order = np.lexsort((c, r))
+            r, c = r[order], c[order]
+        runs.append(r)
+        ks.append(c)
+        which.append(np.full(len(r), index))
+        touching.append(np.full(len(r), is_touch))
     return tuple(np.concatenate(a) for a in (runs, ks, which, touching))
+
+
+CANDIDATE_KINDS = (False, True, False)
+"""Whether each kind of :func:`_part_candidates` (crossings, touchings, exact zeros) is a touching."""
+
+
+def _part_candidates(values: np.ndarray, start: int, stop: int, n_valid: np.ndarray, screen: float):
+    """(runs, samples k) of the crossings, touchings and exact zeros among the
+    pairs and triples that begin at samples start .. stop - 1, from ``values`` = the
+    measure at samples start .. (at most) stop + 1."""
+    k = start + np.arange(values.shape[1])[None, :]
+    sign = np.sign(values)
+    pairs = stop - start
+    pair_ok = (k[:, :pairs] + 1) < n_valid[:, None]
+    crossing = (sign[:, :pairs] * sign[:, 1 : pairs + 1] < 0) & pair_ok
+    mag = np.abs(values)
+    inner = k[:, 1:-1]
+    inner_ok = (inner >= 1) & (inner < n_valid[:, None] - 1)
+    left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
+    is_min = (mid <= left) & (mid < right) & (mid < screen)
+    same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
+    touch = is_min & same & inner_ok
+    exact = (sign[:, 1:-1] == 0) & inner_ok
+    found = []
+    for mask, offset in ((crossing, 0), (touch, 1), (exact, 1)):
+        r, c = np.nonzero(mask)
+        found.append((r, start + c + offset))
+    return found
 
 
 def _merge(runs, times, sources, contacts, n_runs: int, window: float) -> list[list[tuple[float, EventSource, Contact]]]:
