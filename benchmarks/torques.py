@@ -8,8 +8,9 @@ compilation, with medians over ``--repeats`` runs, per state:
 (a) ``trajectory_dynamics(..., derivatives="exact")`` end to end on the trajectory's q:
     passive-joint kinematics and accelerations by automatic differentiation
     (``chain_state``), then the reduced solve (17)-(20), in chunks of 4096 and 1024
-    states (one state per natively compiled loop step, ``lax.map``, each (cos, sin)
-    evaluated once, ``trig_once``), with the copy back to NumPy;
+    states (one state per natively compiled loop step, ``lax.scan``, each (cos, sin)
+    evaluated once, ``trig_once``), with the copy back to NumPy (one allocation for
+    all outputs);
 (b) the reduced solve alone, ``jax.jit(jax.vmap(partial(reduced_dynamics, mech, params)))``,
     on joint states precomputed by ``jax.vmap(chain_state)``;
 (c) the same at scale: the trajectory's q tiled to ``--batch`` states (default 100 000):
@@ -254,14 +255,16 @@ def head_to_head(args, results):
         regular = out_scpm["cond_dk"] < REGULAR_COND
         agreement = float(np.max(pm.relative_error(tau_pin, out_scpm["tau"])[regular]))
         ok = ok and agreement <= AGREEMENT_TOL
-        t_scpm, t_pin = [], []
+        t_scpm, t_pin, cpu_scpm, cpu_pin = [], [], [], []
         for _ in range(args.repeats):
-            t = time.perf_counter()
+            t, c = time.perf_counter(), time.process_time()
             trajectory_dynamics(mech, params, path, law, q_big)
             t_scpm.append(time.perf_counter() - t)
-            t = time.perf_counter()
+            cpu_scpm.append(time.process_time() - c)
+            t, c = time.perf_counter(), time.process_time()
             pm.inverse_dynamics_batched(planar, pool, qt, vt, at, d_out, q)
             t_pin.append(time.perf_counter() - t)
+            cpu_pin.append(time.process_time() - c)
         speedup = statistics.median(p / s for p, s in zip(t_pin, t_scpm))
         rows.append(record(results, f"h2h_scpm_{label}", f"{label}: scpm trajectory_dynamics, end to end", t_scpm, 0.0, n))
         rows.append(record(results, f"h2h_pin_{label}", f"{label}: Pinocchio batched, given the joint states", t_pin, 0.0, n))
@@ -272,6 +275,11 @@ def head_to_head(args, results):
             "speedup": speedup,
             "scpm_us": rows[-2]["us_per_state"],
             "pinocchio_us": rows[-1]["us_per_state"],
+            # CPU time of this process (all its threads): on a shared machine, wall time also
+            # counts the time other processes hold the CPU
+            "scpm_cpu_us": 1e6 * statistics.median(cpu_scpm) / n,
+            "pinocchio_cpu_us": 1e6 * statistics.median(cpu_pin) / n,
+            "cpu_speedup": statistics.median(p / s for p, s in zip(cpu_pin, cpu_scpm)),
         }
     print_table(rows, f"head to head, interleaved rounds (target column: <= {TARGET_US:g} us per state)")
     for label, r in out.items():
@@ -282,6 +290,10 @@ def head_to_head(args, results):
             f"{TARGET_SPEEDUP:g}{f', and scpm <= {TARGET_US:g} us' if label == 'five_bar' else ''}: "
             f"{'met' if met else 'NOT met'}); torques agree to {r['max_rel_diff']:.1e} at {r['regular_states']} "
             f"states with cond(D_x f) < {REGULAR_COND:g}"
+        )
+        print(
+            f"    CPU time per state: scpm {r['scpm_cpu_us']:.3f} us, Pinocchio {r['pinocchio_cpu_us']:.3f} us, "
+            f"ratio {r['cpu_speedup']:.2f}"
         )
     results["head_to_head"] = out
     return ok

@@ -20,7 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from scpm._arrays import CHUNKS, device_array, in_chunks
+from scpm._arrays import CHUNKS, chunk_layout, device_array, in_chunks
 from scpm._cache import QUICK, cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
@@ -96,8 +96,19 @@ def _torque_loop(mech, params, path, law, q):
     # derivative passes over the same joint angles read each (cos, sin) pair, which XLA
     # would recompute in every fused kernel that reads it (trig_once); and each state's
     # Jacobi sweeps stop once converged (per_state).
+    #
+    # The mechanism rides in the loop's carry behind an optimization barrier, so that XLA
+    # cannot hoist its per-sub-chain reads (leg_arrays' gathers) out of the loop: hoisted,
+    # each read becomes a loop operand of its own, the angles built on them (frame + theta)
+    # look distinct, and the same (cos, sin) pairs are evaluated once per read (the
+    # five-bar: 14 pairs a state, of 3 distinct angles). In the loop the reads are common
+    # subexpressions again, and a handful of gathers costs less than the trigonometry.
+    def body(carried, u):
+        carried = jax.lax.optimization_barrier(carried)
+        return carried, _inverse_dynamics(carried, params, path, law, u, per_state=True)
+
     with trig_once():
-        return jax.lax.map(lambda u: _inverse_dynamics(mech, params, path, law, u, per_state=True), q)
+        return jax.lax.scan(body, mech, q)[1]
 
 
 _torque_loop_program = cached_jit(_torque_loop)
@@ -174,7 +185,7 @@ def trajectory_dynamics(
         the other outputs of :func:`scpm.dynamics.reduced.reduced_dynamics`.
     """
     if derivatives == "exact":
-        out = in_chunks(lambda part: inverse_dynamics_batch(mech, params, path, law, part), np.asarray(q))
+        return _exact_in_chunks(mech, params, path, law, np.asarray(q))
     elif derivatives == "numerical":
         if t is None or len(t) < 3:
             raise ValueError("derivatives: 'numerical' needs at least 3 samples with their times")
@@ -186,6 +197,55 @@ def trajectory_dynamics(
     else:
         raise ValueError(f"derivatives: unknown method {derivatives!r} (known: exact, numerical)")
     return {k: np.asarray(v) for k, v in out.items()}
+
+
+def _exact_in_chunks(mech, params, path, law, q: np.ndarray) -> dict[str, np.ndarray]:
+    """:func:`inverse_dynamics_batch` over the chunks of ``chunk_layout(len(q))``, as NumPy arrays of leading size N.
+
+    Each chunk's rows are copied into the result while the next chunk computes, and its
+    device buffers are freed before the one after next is allocated, so the chunks reuse
+    the same memory. The result's arrays are views into one allocation, which for long
+    trajectories is large enough for NumPy to map in huge pages: fresh memory is mapped
+    page by page on first touch, and an array of its own per output (16 of them) plus
+    every chunk's buffers held until one final concatenation would take a page fault
+    per 4 KiB of output on every call, a system-time cost comparable to the torques'
+    arithmetic at 1e5 states.
+    """
+    size = len(q)
+    layout = chunk_layout(size)
+    if not layout:
+        raise ValueError("trajectory_dynamics: no rows")
+
+    def launch(start, chunk):
+        used = min(chunk, size - start)
+        part = q[start : start + used]
+        if used < chunk:
+            part = np.concatenate([part, np.repeat(part[-1:], chunk - used, axis=0)])
+        return inverse_dynamics_batch(mech, params, path, law, part), start, used
+
+    out: dict[str, np.ndarray] = {}
+    pending = launch(*layout[0])
+    for following in [*layout[1:], None]:
+        done, start, used = pending
+        pending = None if following is None else launch(*following)  # dispatched: runs while this one is copied
+        if not out:
+            out = _one_allocation({k: ((size, *v.shape[1:]), v.dtype) for k, v in done.items()})
+        for k, v in done.items():
+            out[k][start : start + used] = np.asarray(v)[:used]
+        del done
+    return out
+
+
+def _one_allocation(shapes: dict) -> dict[str, np.ndarray]:
+    """Uninitialized arrays of the given {key: (shape, dtype)}, views into one buffer, each 64-byte aligned."""
+    nbytes = {k: int(np.prod(shape)) * np.dtype(dtype).itemsize for k, (shape, dtype) in shapes.items()}
+    ends = np.cumsum([-(-b // 64) * 64 for b in nbytes.values()])
+    buffer = np.empty(int(ends[-1]) if len(ends) else 0, dtype=np.uint8)
+    out = {}
+    for (k, (shape, dtype)), end, b in zip(shapes.items(), ends, nbytes.values()):
+        start = int(end) - (-(-b // 64) * 64)
+        out[k] = buffer[start : start + b].view(dtype).reshape(shape)
+    return out
 
 
 _EVENT_CHUNK = 8
@@ -228,7 +288,7 @@ def torque_verdicts(
     for j, (i, limit) in enumerate(zip(dk, limits)):
         verdicts[i] = EventDynamics(
             consistency_residual=float(out["consistency"][j]),
-            kernel=np.asarray(out["kernel"][j]),
+            kernel=np.array(out["kernel"][j]),  # a copy: a view would keep all of out alive
             cond_dk=float(out["cond_dk"][j]),
             limit=limit,
         )

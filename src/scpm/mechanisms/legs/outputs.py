@@ -100,8 +100,10 @@ class PlanarJoints:
 
     def direction_angles(self, frame: Array, d: Array) -> Array:
         """Angle (1,) of d from the x axis of the fixed frame at angle ``frame``."""
-        local = rotate_planar(-frame, d)
-        return jnp.arctan2(local[1], local[0])[None]
+        # d in the frame, R(-frame) d, from (cos, sin)(frame) itself: the (cos, sin) pair of
+        # the frame that the leg's other terms already evaluate, not one of -frame besides.
+        c, s = cos_sin(frame)
+        return jnp.arctan2(c * d[1] - s * d[0], c * d[0] + s * d[1])[None]
 
     def direction_rotations(self, frame: Array, angles: Array) -> list[Array]:
         """The joint's links, base to tip: [frame + a]."""
