@@ -93,9 +93,46 @@ def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 
     return q
 
 
+ROLLED_RK4_FROM = 6
+"""Degrees of freedom from which :func:`rk4_step` rolls its four stages into one loop.
+
+Each stage evaluates the flow, whose code for a six-leg robot (nested autodiff of the
+legs' closure) is large: four inline copies of it dominate the XLA compile time of every
+program that takes an RK4 step, on a user's first run (rolled: about 1 s less for each of
+the location and integration programs of the HEXA or Gough-Stewart, and no slower a step).
+A small mechanism's flow compiles quickly, and there the loop costs 10-15 % a step (the
+stages no longer fuse), so the five-bar, 3-RRR and Delta keep the unrolled stages."""
+
+_STAGE_NODES = (0.0, 0.5, 0.5, 1.0)
+_STAGE_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
+
+
+def _rk4_rolled(field, q: Array, step: Array) -> Array:
+    """:func:`rk4_step` as one ``fori_loop`` over the stages, so the flow is traced once.
+
+    Stage i evaluates k_i = field(q + c_i step k_(i-1)) (k_0 = 0) and adds w_i k_i to the
+    sum in stage order, the same operations as the unrolled k1 + 2 k2 + 2 k3 + k4.
+    """
+    nodes, weights = jnp.asarray(_STAGE_NODES, q.dtype), jnp.asarray(_STAGE_WEIGHTS, q.dtype)
+
+    def stage(i, carry):
+        k, total = carry
+        k = field(q + nodes[i] * step * k)
+        return k, total + weights[i] * k
+
+    zero = jnp.zeros_like(q)
+    _, total = jax.lax.fori_loop(0, len(_STAGE_NODES), stage, (zero, zero))
+    return q + (step / 6.0) * total
+
+
 def rk4_step(mech: Mechanism, path: Path, law: TimeLaw, q: Array, step: Array) -> Array:
-    """One classic fourth-order Runge-Kutta step of q' = b n(q)."""
+    """One classic fourth-order Runge-Kutta step of q' = b n(q); q shape (n+1,), step [s].
+
+    Rolled into a loop over the stages for mechanisms of :data:`ROLLED_RK4_FROM` degrees
+    of freedom or more (a static choice, by the mechanism's class)."""
     field = partial(velocity, mech, path, law)
+    if mech.n >= ROLLED_RK4_FROM:
+        return _rk4_rolled(field, q, step)
     k1 = field(q)
     k2 = field(q + 0.5 * step * k1)
     k3 = field(q + 0.5 * step * k2)
