@@ -93,6 +93,20 @@ def test_a_stored_program_with_lapack_calls_runs_in_a_fresh_process(tmp_path):
     assert list((tmp_path / "programs").glob("*.bin")), "the program was stored and loaded"
 
 
+def test_a_stored_program_without_lapack_calls_loads_without_initialising_lapack(tmp_path):
+    # Initialising jaxlib's LAPACK kernels imports SciPy's LAPACK (about 0.1 s of a warm
+    # run): a loaded program does it only when it calls them.
+    code = (
+        "import sys, jax.numpy as jnp; from scpm import _cache; _cache.enable(sys.argv[1]);"
+        "square = _cache.cached_jit(lambda a: a @ a + 1.0);"
+        "print(repr(float(square(jnp.eye(3) * 2.0).sum())), 'scipy.linalg' in sys.modules)"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[1].stderr[-2000:]
+    assert list((tmp_path / "programs").glob("*.bin")), "the program was stored and loaded"
+    assert runs[1].stdout.split() == ["21.0", "False"]  # (2 I)^2 + 1: 3 x 4 + 9 x 1
+
+
 def test_functions_with_the_same_arguments_keep_their_own_programs(cache_folder):
     # Programs are keyed by function as well as by argument layout: two functions (or one
     # function under two compiler options) called alike must not share a program.

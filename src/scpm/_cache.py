@@ -239,10 +239,14 @@ def _lapack_ready() -> bool:
         return False
 
 
-def _storable(compiled) -> bool:
-    """Whether a loaded copy of ``compiled`` can run in a fresh process: no custom calls
-    but LAPACK's, and those only once ``_lapack_ready``."""
-    targets = set(re.findall(r'custom_call_target="([^"]+)"', compiled.as_text()))
+def _custom_calls(compiled) -> set[str]:
+    """The custom-call targets of a compiled program (e.g. ``lapack_dgetrf_ffi``)."""
+    return set(re.findall(r'custom_call_target="([^"]+)"', compiled.as_text()))
+
+
+def _storable(targets: set[str]) -> bool:
+    """Whether a loaded copy of a program with these custom calls can run in a fresh
+    process: no custom calls but LAPACK's, and those only once ``_lapack_ready``."""
     return all(t.startswith("lapack_") for t in targets) and (not targets or _lapack_ready())
 
 
@@ -254,8 +258,10 @@ def _load_or_compile(key, traced, treedef, leaves, static, compiler_options):
     file = _folder / "programs" / f"{key}.bin"
     if file.exists():
         try:
-            _lapack_ready()
-            return serialize_executable.deserialize_and_load(*pickle.loads(file.read_bytes()))
+            uses_lapack, payload = pickle.loads(file.read_bytes())
+            if uses_lapack:  # only then: initialising LAPACK imports SciPy's (~0.1 s of a warm run)
+                _lapack_ready()
+            return serialize_executable.deserialize_and_load(*payload)
         except Exception:  # noqa: BLE001 - a damaged file: compile afresh below
             file.unlink(missing_ok=True)
 
@@ -270,11 +276,12 @@ def _load_or_compile(key, traced, treedef, leaves, static, compiler_options):
     except Exception:  # noqa: BLE001 - an optional speed-up never breaks a run
         return None
     try:
-        if not _storable(compiled):
+        targets = _custom_calls(compiled)
+        if not _storable(targets):
             return compiled
         file.parent.mkdir(parents=True, exist_ok=True)
         tmp = file.with_suffix(f".{os.getpid()}.{threading.get_ident()}.tmp")
-        tmp.write_bytes(pickle.dumps(serialize_executable.serialize(compiled)))
+        tmp.write_bytes(pickle.dumps((bool(targets), serialize_executable.serialize(compiled))))
         tmp.replace(file)  # atomic: a concurrent process never reads half a file
     except Exception:  # noqa: BLE001 - not storable (or a read-only cache): still use it here
         pass
