@@ -83,25 +83,33 @@ def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 
     A relative damping of 1e-14 keeps the solve finite where D_q h loses rank
     (stationary points); elsewhere it changes nothing at float64 precision. The solve
     is an unrolled LDL^T: a LAPACK call would keep XLA:CPU from compiling the
-    integration loop natively (8x slower per step).
+    integration loop natively (8x slower per step). Several steps are one loop for
+    mechanisms of :data:`ROLLED_FROM` degrees of freedom or more (traced once).
     """
-    for _ in range(iterations):
+
+    def newton(q):
         jac, residual = closure_and_jacobian(mech, path, q)
         gram = jac @ jac.T
         damping = 1e-14 * jnp.trace(gram) / gram.shape[0] + jnp.finfo(q.dtype).tiny
-        q = q - jac.T @ solve_spd(gram + damping * jnp.eye(gram.shape[0]), residual)
+        return q - jac.T @ solve_spd(gram + damping * jnp.eye(gram.shape[0]), residual)
+
+    if iterations > 1 and mech.n >= ROLLED_FROM:
+        return jax.lax.fori_loop(0, iterations, lambda _, u: newton(u), q)
+    for _ in range(iterations):
+        q = newton(q)
     return q
 
 
-ROLLED_RK4_FROM = 6
-"""Degrees of freedom from which :func:`rk4_step` rolls its four stages into one loop.
+ROLLED_FROM = 6
+"""Degrees of freedom from which :func:`rk4_step` rolls its four stages into one loop
+(and :func:`project_to_closure` its Newton steps).
 
-Each stage evaluates the flow, whose code for a six-leg robot (nested autodiff of the
-legs' closure) is large: four inline copies of it dominate the XLA compile time of every
-program that takes an RK4 step, on a user's first run (rolled: about 1 s less for each of
-the location and integration programs of the HEXA or Gough-Stewart, and no slower a step).
-A small mechanism's flow compiles quickly, and there the loop costs 10-15 % a step (the
-stages no longer fuse), so the five-bar, 3-RRR and Delta keep the unrolled stages."""
+Each stage evaluates the flow, and each Newton step the closure's Jacobian, whose code for
+a six-leg robot (nested autodiff of the legs' closure) is large: inline copies of it
+dominate the XLA compile time of the programs of a user's first run, and rolled they
+compile once, with no slower a step. A small mechanism's flow compiles quickly, and there
+a loop costs time every step (its stages no longer fuse), so the five-bar, 3-RRR and
+Delta keep the unrolled stages."""
 
 _STAGE_NODES = (0.0, 0.5, 0.5, 1.0)
 _STAGE_WEIGHTS = (1.0, 2.0, 2.0, 1.0)
@@ -128,10 +136,10 @@ def _rk4_rolled(field, q: Array, step: Array) -> Array:
 def rk4_step(mech: Mechanism, path: Path, law: TimeLaw, q: Array, step: Array) -> Array:
     """One classic fourth-order Runge-Kutta step of q' = b n(q); q shape (n+1,), step [s].
 
-    Rolled into a loop over the stages for mechanisms of :data:`ROLLED_RK4_FROM` degrees
+    Rolled into a loop over the stages for mechanisms of :data:`ROLLED_FROM` degrees
     of freedom or more (a static choice, by the mechanism's class)."""
     field = partial(velocity, mech, path, law)
-    if mech.n >= ROLLED_RK4_FROM:
+    if mech.n >= ROLLED_FROM:
         return _rk4_rolled(field, q, step)
     k1 = field(q)
     k2 = field(q + 0.5 * step * k1)
