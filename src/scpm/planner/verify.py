@@ -56,14 +56,20 @@ def forward_check(mech, params, path, law, q, tau) -> dict[str, np.ndarray]:
     Returns
     -------
     dict of ndarray, shape (N,)
-        ``error`` = max |z''_forward - z''_planned| / max |z''_planned| per state
-        (relative, all coordinates: output, active and passive joints),
+        ``error`` = max |z''_forward - z''_planned| / scale per state (relative, all
+        coordinates: output, active and passive joints), where the scale is the larger of
+        max |z''_planned| and max |z''_unforced|, the accelerations with no actuator
+        effort (gravity and the velocity terms alone): at a slow, nearly static state the
+        planned accelerations are next to zero while the efforts hold loads of the size
+        of z''_unforced, whose round-off is what an error in z''_forward measures;
         ``constraint_rank_ratio`` = sigma_min / sigma_max of the constraint Jacobian.
     """
     x, z, dz, ddz = in_chunks(lambda part: _joint_states(mech, path, law, part), np.asarray(q, dtype=float))
-    out = in_chunks(lambda *parts: forward_dynamics_batch(mech, params, *parts), x, z, dz, np.asarray(tau, dtype=float))
+    tau = np.asarray(tau, dtype=float)
+    out = in_chunks(lambda *parts: forward_dynamics_batch(mech, params, *parts), x, z, dz, tau)
+    unforced = in_chunks(lambda *parts: forward_dynamics_batch(mech, params, *parts), x, z, dz, np.zeros_like(tau))["ddz"]
     ddz_forward = out["ddz"]
-    scale = np.maximum(np.max(np.abs(ddz), axis=1), np.finfo(float).tiny)
+    scale = np.maximum(np.maximum(np.max(np.abs(ddz), axis=1), np.max(np.abs(unforced), axis=1)), np.finfo(float).tiny)
     return {
         "error": np.max(np.abs(ddz_forward - ddz), axis=1) / scale,
         "constraint_rank_ratio": np.asarray(out["constraint_rank_ratio"]),
