@@ -78,6 +78,15 @@ def test_a_second_process_loads_the_programs(tmp_path):
     assert third.stdout == first.stdout
 
 
+def _compile_then_load(code: str, folder) -> list[subprocess.CompletedProcess]:
+    """``python -c code folder`` twice, the program cache in ``folder``: the first process
+    compiles and stores, the second loads; both must succeed and a program be stored."""
+    runs = [subprocess.run([sys.executable, "-c", code, str(folder)], capture_output=True, text=True) for _ in range(2)]
+    assert [r.returncode for r in runs] == [0, 0], runs[1].stderr[-2000:]
+    assert list((folder / "programs").glob("*.bin")), "the program was stored and loaded"
+    return runs
+
+
 def test_a_stored_program_with_lapack_calls_runs_in_a_fresh_process(tmp_path):
     # A 6 x 6 determinant is an LU factorisation by LAPACK (the HEXA's D_x f): a loaded
     # executable used to call jaxlib's LAPACK kernels before they were initialised (segfault).
@@ -86,11 +95,9 @@ def test_a_stored_program_with_lapack_calls_runs_in_a_fresh_process(tmp_path):
         "det = _cache.cached_jit(lambda a: jnp.linalg.det(a));"
         "print(repr(float(det(jnp.eye(6) * 2.0 + jnp.ones((6, 6))))))"
     )
-    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True) for _ in range(2)]
-    assert [r.returncode for r in runs] == [0, 0], runs[1].stderr[-2000:]
+    runs = _compile_then_load(code, tmp_path)
     assert runs[0].stdout == runs[1].stdout
     assert float(runs[0].stdout) == pytest.approx(256.0)  # det(2 I + 1 1^T) = 2^5 (2 + 6)
-    assert list((tmp_path / "programs").glob("*.bin")), "the program was stored and loaded"
 
 
 def test_a_stored_program_without_lapack_calls_loads_without_initialising_lapack(tmp_path):
@@ -101,9 +108,7 @@ def test_a_stored_program_without_lapack_calls_loads_without_initialising_lapack
         "square = _cache.cached_jit(lambda a: a @ a + 1.0);"
         "print(repr(float(square(jnp.eye(3) * 2.0).sum())), 'scipy.linalg' in sys.modules)"
     )
-    runs = [subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True) for _ in range(2)]
-    assert [r.returncode for r in runs] == [0, 0], runs[1].stderr[-2000:]
-    assert list((tmp_path / "programs").glob("*.bin")), "the program was stored and loaded"
+    runs = _compile_then_load(code, tmp_path)
     assert runs[1].stdout.split() == ["21.0", "False"]  # (2 I)^2 + 1: 3 x 4 + 9 x 1
 
 

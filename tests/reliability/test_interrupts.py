@@ -32,12 +32,10 @@ SWEEP = (
 """Three runs of the five-step five-bar, one chunk each."""
 
 
-def interrupt(hook: str, sig: int, *args) -> tuple[int, list[str]]:
-    """Run ``scpm ARGS`` stopped at ``hook``, send it ``sig`` there; (exit code, stderr lines but the hook's)."""
-    proc = subprocess.Popen(
-        [sys.executable, str(HOOKED), hook, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
-    lines, deadline = [], time.monotonic() + 240
+def stderr_until(proc: subprocess.Popen, prefix: str, seconds: float = 240.0) -> list[str]:
+    """``proc``'s stderr lines up to the first that starts with ``prefix`` (its last line
+    then), or all it wrote before it ended or ``seconds`` passed."""
+    lines, deadline = [], time.monotonic() + seconds
     with selectors.DefaultSelector() as selector:
         selector.register(proc.stderr, selectors.EVENT_READ)
         while time.monotonic() < deadline and selector.select(deadline - time.monotonic()):
@@ -45,8 +43,17 @@ def interrupt(hook: str, sig: int, *args) -> tuple[int, list[str]]:
             if not line:
                 break
             lines.append(line.rstrip("\n"))
-            if line.startswith(f"HOOK {hook}"):
+            if line.startswith(prefix):
                 break
+    return lines
+
+
+def interrupt(hook: str, sig: int, *args) -> tuple[int, list[str]]:
+    """Run ``scpm ARGS`` stopped at ``hook``, send it ``sig`` there; (exit code, stderr lines but the hook's)."""
+    proc = subprocess.Popen(
+        [sys.executable, str(HOOKED), hook, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    lines = stderr_until(proc, f"HOOK {hook}")
     if not lines or not lines[-1].startswith(f"HOOK {hook}"):
         proc.kill()
         pytest.fail(f"the hook {hook} was not reached: {lines} {proc.communicate()}")

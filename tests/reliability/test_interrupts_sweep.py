@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import re
-import selectors
 import signal
 import subprocess
 import sys
@@ -17,7 +16,7 @@ import time
 
 import pytest
 from battery import GOOD, leftovers
-from test_interrupts import CODES, assert_one_line, console_script
+from test_interrupts import CODES, assert_one_line, console_script, stderr_until
 
 CHUNKS = 8
 SWEEP = (
@@ -67,16 +66,7 @@ def interrupt_after_first_chunk(command: list[str], sig: int) -> tuple[int, list
     """Run ``command``; at its first chunk written send ``sig``: (exit code, stderr lines but
     the hook's, the chunks it said it had written, seconds from the signal to the exit)."""
     proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines, deadline = [], time.monotonic() + 240
-    with selectors.DefaultSelector() as selector:
-        selector.register(proc.stderr, selectors.EVENT_READ)
-        while time.monotonic() < deadline and selector.select(deadline - time.monotonic()):
-            line = proc.stderr.readline()
-            if not line:
-                break
-            lines.append(line.rstrip("\n"))
-            if line.startswith("HOOK written"):
-                break
+    lines = stderr_until(proc, "HOOK written")
     if not lines or not lines[-1].startswith("HOOK written"):
         proc.kill()
         pytest.fail(f"no chunk was written: {lines} {proc.communicate()}")
