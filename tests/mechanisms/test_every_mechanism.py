@@ -301,10 +301,17 @@ def test_run_moves(kind, run):
     assert np.ptp(qs[:, 0]) > 1e-3, f"{kind}: the path parameter does not move"
 
 
-def test_closure_at_inverse_kinematics_solutions(kind, kinematics):
+def test_closure_at_inverse_kinematics_solutions(kind, case, states, kinematics):
     worst = np.max(np.abs(kinematics["ik_residual"][:N_STATES]))
     report(kind, "max |h| at IK solutions", f"{worst:.1e}")
-    assert worst < 1e-12
+    if worst >= 1e-12:  # seen once in CI (three_rrr, 2.5), not reproduced: say which input or call differed
+        again = kinematic_quantities(case.mech, case.path, states)
+        rebuilt = (CASES | VARIANTS)[kind]()
+        raise AssertionError(
+            f"{kind}: max |h| at IK solutions {worst:.3g}; the same call again {np.abs(again['ik_residual']).max():.3g}; "
+            f"q0 {case.q0.tolist()} (rebuilt {np.asarray(rebuilt.q0).tolist()}); states[:2] {states[:2].tolist()}; "
+            f"x[:2] {kinematics['x'][:2].tolist()}; residual at the states {np.abs(kinematics['residual'][:N_STATES]).max():.3g}"
+        )
 
 
 def test_closure_residual_along_a_corrected_run(kind, run):
