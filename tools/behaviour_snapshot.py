@@ -43,6 +43,7 @@ def _snapshot(name: str) -> dict:
             "source": e.source,
             "contact": e.contact,
             **{k: (e.to_dict()).get(k) for k in ("torque_verdict", "det_order", "numerator_order", "blowup_exponent")},
+            "coefficient": e.to_dict().get("blowup_coefficient"),
         }
         for e in result.events
     ]
@@ -68,12 +69,20 @@ def compare(a: str, b: str) -> int:
         name, what = key.split("/")
         if what == "events":
             ea, eb = json.loads(str(before[key])), json.loads(str(after[key]))
+            measured = ("t", "coefficient")
             same = len(ea) == len(eb) and all(
-                {k: v for k, v in x.items() if k != "t"} == {k: v for k, v in y.items() if k != "t"} for x, y in zip(ea, eb)
+                {k: v for k, v in x.items() if k not in measured} == {k: v for k, v in y.items() if k not in measured}
+                for x, y in zip(ea, eb)
             )
             dt = max((abs(x["t"] - y["t"]) for x, y in zip(ea, eb)), default=0.0)
             worst = max(worst, dt if same else np.inf)
-            print(f"{name}: {len(ea)} vs {len(eb)} events, kinds/verdicts {'equal' if same else 'DIFFER'}, max |dt| {dt:.1e} s")
+            # the blow-up coefficient C of |tau| ~ C |t - t*|^-k: a fit's figure, reported, not judged
+            pairs = [(x.get("coefficient"), y.get("coefficient")) for x, y in zip(ea, eb)]
+            dc = max((abs(u - v) / max(abs(u), abs(v)) for u, v in pairs if u and v), default=0.0)
+            print(
+                f"{name}: {len(ea)} vs {len(eb)} events, kinds/verdicts {'equal' if same else 'DIFFER'}, "
+                f"max |dt| {dt:.1e} s, blow-up coefficients within {dc:.1e} (relative)"
+            )
         elif what == "tau":
             ta, tb = before[key], after[key]
             if ta.shape != tb.shape:

@@ -20,14 +20,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from scpm._arrays import CHUNKS, chunk_layout, device_array, in_chunks
-from scpm._cache import QUICK, cached_jit
+from scpm._arrays import CHUNKS, chunk_layout, device_array
+from scpm._cache import cached_jit
 from scpm.dynamics.kinematics import _state_and_blocks, chain_state, joint_coordinates, numerical_chain_state
 from scpm.dynamics.reduced import _reduced_from_blocks, mechanical_energy, reduced_dynamics
-from scpm.dynamics.singular_limit import SingularLimit, TorqueVerdict, expansion_states, singular_limits
+from scpm.dynamics.singular_limit import (
+    PROJECTIONS,
+    SingularLimit,
+    TorqueVerdict,
+    expansion_offsets,
+    singular_limits,
+    time_radius,
+)
 from scpm.mechanisms.base import Mechanism, trig_once
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
+from scpm.sc.dense import DenseOutput
 from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw
 from scpm.sc.trajectory import Trajectory
@@ -248,22 +256,37 @@ def _one_allocation(shapes: dict) -> dict[str, np.ndarray]:
     return out
 
 
-_EVENT_CHUNK = 8
-"""Events per call of the compiled expansion: one program shape for any event count."""
-
-
-@cached_jit(compiler_options=QUICK)
-def _expansions(mech, path, law, q):
-    return jax.vmap(partial(expansion_states, mech, path, law))(q)
-
-
 def precompile_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw) -> None:
     """Start compiling the programs of :func:`trajectory_dynamics` (its smaller chunk) and
     of :func:`torque_verdicts` in the background, to overlap the simulation that comes
     first (with the program cache enabled; see ``scpm._cache.cached_jit``)."""
     size = mech.n + 1
     _torque_loop_program.precompile(mech, params, path, law, np.zeros((CHUNKS[-1], size)))
-    _expansions.precompile(mech, path, law, np.zeros((_EVENT_CHUNK, size)))
+
+
+def _flow_steps(mech, path, law, q, offsets, projections: int) -> dict[str, np.ndarray]:
+    """The dense output's map from one state q (n+1,): one RK4 step of each offset (M,) [s],
+    then ``projections`` projections onto h = 0, with the rates and measures at each
+    (:meth:`scpm.sc.dense.DenseOutput.describe`): the compiled location program of the run,
+    no program of its own."""
+    span = 2.0 * float(np.max(np.abs(offsets), initial=0.0)) + 1.0  # every offset nearer the first sample
+    return DenseOutput(mech, path, law, [0.0, span], np.stack([q, q]), projections).describe(offsets)
+
+
+def _offsets(mech, path, law, at_event, dtheta_p) -> np.ndarray:
+    """The expansion offsets [s] of each event state (m, n+1), shape (m, len(RADII), NODES),
+    from its joint rates: those of the SC flow and the passive ones ``dtheta_p`` (m, n_p)."""
+    m, n, k = len(at_event), mech.n, mech.k
+    # one sample per event, a second apart: each query falls on its event's state exactly
+    times = np.arange(max(m, 2), dtype=float)
+    dq = DenseOutput(mech, path, law, times, at_event[np.minimum(np.arange(len(times)), m - 1)], 0).describe(times[:m])["dq"]
+    rates = np.concatenate([dq[:, 1:, None], np.asarray(dtheta_p).reshape(m, n, k - 1)], axis=2)
+    angular = mech.angular_joints
+    phi = np.zeros((m, n, k))
+    phi[:, :, 0] = at_event[:, 1:]
+    if not angular[:, 1:].all():  # passive lengths: the joint coordinates themselves
+        phi = np.asarray(_positions(mech, path, device_array(at_event))[1]).reshape(m, n, k)
+    return np.stack([expansion_offsets(time_radius(r, p, angular, np), np) for r, p in zip(rates, phi)])
 
 
 def torque_verdicts(
@@ -278,10 +301,11 @@ def torque_verdicts(
     if not dk:
         return verdicts
     at_event = np.array([result.events[i].q for i in dk])
-    offsets, states = in_chunks(lambda part: _expansions(mech, path, law, part), at_event, sizes=(_EVENT_CHUNK,))
-    per_event = states.shape[1]
-    out = trajectory_dynamics(mech, params, path, law, np.concatenate([at_event, states.reshape(-1, states.shape[-1])]))
-    expansion = {k: out[k][len(dk) :].reshape(len(dk), per_event, *out[k].shape[1:]) for k in ("d_x_f", "rhs", "d_theta_f")}
+    out = trajectory_dynamics(mech, params, path, law, at_event)
+    offsets = _offsets(mech, path, law, at_event, out["dtheta_p"])
+    states = np.concatenate([_flow_steps(mech, path, law, q, o.ravel(), PROJECTIONS)["q"] for q, o in zip(at_event, offsets)])
+    terms = trajectory_dynamics(mech, params, path, law, states)
+    expansion = {k: terms[k].reshape(len(dk), -1, *terms[k].shape[1:]) for k in ("d_x_f", "rhs", "d_theta_f")}
     limits = singular_limits(
         np.array([result.events[i].t for i in dk]), offsets, expansion["d_x_f"], expansion["rhs"], expansion["d_theta_f"]
     )

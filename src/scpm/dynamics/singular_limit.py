@@ -160,15 +160,38 @@ def _taylor_shift(centre: np.ndarray) -> np.ndarray:
     return _binomials() * np.where(powers >= 0, each[..., np.maximum(powers, 0)], 0.0)
 
 
+def time_radius(rates, phi, angular: np.ndarray, xp=jnp):
+    """rho [s]: the time in which the fastest joint turns by ``RADIUS`` rad, or the fastest length
+    changes by ``RADIUS`` times the longest one (module docstring).
+
+    rates and phi (n, k): the joint rates [rad/s or m/s] and coordinates [rad or m] of each
+    sub-chain, phi_i = [theta_ai, theta_pi] (only its lengths are read); angular (n, k) bool
+    (``Mechanism.angular_joints``); ``xp`` the array module of rates and phi (jnp or np).
+    """
+    tiny = xp.finfo(rates.dtype).tiny
+    if angular.all():
+        fastest = xp.max(xp.abs(rates))
+    else:
+        # Lengths in units of the longest one (a leg-length robot's size), angles in rad.
+        scale = xp.maximum(xp.max(xp.abs(phi[~angular])), tiny)
+        fastest = xp.maximum(xp.max(xp.abs(rates[angular]), initial=0.0), xp.max(xp.abs(rates[~angular])) / scale)
+    return RADIUS / xp.maximum(fastest, tiny)
+
+
+def expansion_offsets(rho, xp=jnp):
+    """Time offsets from the event [s], shape (len(RADII), NODES): rho * radius * u_j."""
+    return rho * xp.asarray(RADII)[:, None] * xp.asarray(_nodes())[None, :]
+
+
 def expansion_states(mech: Mechanism, path: Path, law: TimeLaw, q):
     """Offsets and states on the solution curve through one event state q (n+1,).
 
     Returns
     -------
     offsets : Array, shape (len(RADII), NODES)
-        Time offsets from the event [s]: rho * radius * u_j.
+        Time offsets from the event [s] (:func:`expansion_offsets`).
     states : Array, shape (len(RADII) * NODES, n+1)
-        q at each offset, on the closure h = 0.
+        q at each offset: one RK4 step from q, then ``PROJECTIONS`` projections onto h = 0.
     """
     # The joint rates alone (first order): the accelerations of chain_state would double
     # the program, which compiles on a user's first run.
@@ -177,16 +200,7 @@ def expansion_states(mech: Mechanism, path: Path, law: TimeLaw, q):
     phi = joint_coordinates(mech, x, q[1:])
     dx = mech.chart_velocity(x, path.tangent(q[0]) * dq[0])
     rates = jnp.concatenate([dq[1:, None], passive_rates(mech, x, dx, phi, dq[1:])], axis=1)
-    angular = mech.angular_joints
-    if angular.all():
-        fastest = jnp.max(jnp.abs(rates))
-    else:
-        # Lengths in units of the longest one (a leg-length robot's size), angles in rad.
-        lengths = jnp.abs(phi[~angular])
-        scale = jnp.maximum(jnp.max(lengths), jnp.finfo(q.dtype).tiny)
-        fastest = jnp.maximum(jnp.max(jnp.abs(rates[angular]), initial=0.0), jnp.max(jnp.abs(rates[~angular])) / scale)
-    rho = RADIUS / jnp.maximum(fastest, jnp.finfo(q.dtype).tiny)
-    offsets = rho * jnp.asarray(RADII)[:, None] * jnp.asarray(_nodes())[None, :]
+    offsets = expansion_offsets(time_radius(rates, phi, mech.angular_joints))
 
     def at(offset):
         return project_to_closure(mech, path, rk4_step(mech, path, law, q, offset), PROJECTIONS)
@@ -389,11 +403,14 @@ def singular_limit(
 
 __all__ = [
     "NODES",
+    "PROJECTIONS",
     "RADII",
     "RADIUS",
     "SingularLimit",
     "TorqueVerdict",
+    "expansion_offsets",
     "expansion_states",
     "singular_limit",
     "singular_limits",
+    "time_radius",
 ]

@@ -72,7 +72,7 @@ def _state_at(mech, path, law, window, first, last, t0, step, time, correction_i
     k = jnp.clip(jnp.round((time - t0) / step).astype(int), 0, last)
     k = jnp.clip(k, first, first + window.shape[0] - 1)
     q = rk4_step(mech, path, law, window[k - first], time - (t0 + k * step))
-    if correction_iterations:
+    if not isinstance(correction_iterations, int) or correction_iterations:
         q = project_to_closure(mech, path, q, correction_iterations)
     return q
 
@@ -117,7 +117,9 @@ def locate_one(
     return bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip)
 
 
-@cached_jit(static_argnames=("correction_iterations", "batching"), compiler_options=QUICK)
+# correction_iterations is an argument, not static: the torque verdicts' expansion states,
+# projected more often than a run's samples, come from the same program
+@cached_jit(static_argnames=("batching",), compiler_options=QUICK)
 def _locate(
     mech,
     path,
@@ -224,7 +226,7 @@ class DenseOutput:
                 np.asarray(locate),
                 np.asarray(self.time_tol),
                 row,
-                correction_iterations=self.correction_iterations,
+                np.asarray(self.correction_iterations, np.int32),
                 batching=self.batching,
             )
 

@@ -77,14 +77,15 @@ def stationary_measure(mech: Mechanism, path: Path, q: Array) -> Array:
     return jnp.linalg.norm(null_vector_from_jacobian(d_q_h)) / jnp.maximum(row_scale(d_q_h), jnp.finfo(q.dtype).tiny)
 
 
-def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 1) -> Array:
+def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int | Array = 1) -> Array:
     """Minimum-norm Gauss-Newton steps q <- q - D_q h^T (D_q h D_q h^T)^-1 h(q).
 
     A relative damping of 1e-14 keeps the solve finite where D_q h loses rank
     (stationary points); elsewhere it changes nothing at float64 precision. The solve
     is an unrolled LDL^T: a LAPACK call would keep XLA:CPU from compiling the
     integration loop natively (8x slower per step). Several steps are one loop for
-    mechanisms of :data:`ROLLED_FROM` degrees of freedom or more (traced once).
+    mechanisms of :data:`ROLLED_FROM` degrees of freedom or more (traced once), and so
+    are an ``iterations`` given as an array (a count the program takes as an argument).
     """
 
     def newton(q):
@@ -93,7 +94,7 @@ def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int = 
         damping = 1e-14 * jnp.trace(gram) / gram.shape[0] + jnp.finfo(q.dtype).tiny
         return q - jac.T @ solve_spd(gram + damping * jnp.eye(gram.shape[0]), residual)
 
-    if iterations > 1 and mech.n >= ROLLED_FROM:
+    if not isinstance(iterations, int) or (iterations > 1 and mech.n >= ROLLED_FROM):
         return jax.lax.fori_loop(0, iterations, lambda _, u: newton(u), q)
     for _ in range(iterations):
         q = newton(q)
