@@ -154,3 +154,82 @@ def test_functions_with_compiler_options_nest_in_other_traces(enabled, tmp_path)
     finally:
         _cache.enable(previous)
         _cache.unload_all()
+
+
+@pytest.mark.parametrize("enabled", [False, True], ids=["no-cache", "cache"])
+def test_short_work_compiles_its_own_quick_program(enabled, tmp_path):
+    # Within short_work a quick_when_short program compiles with QUICK's options, as a program
+    # of its own (a second file in the cache), with the same results; nested in another trace
+    # it traces as the plain function; outside, and for other programs, nothing changes.
+    import jax
+    import jax.numpy as jnp
+
+    previous = _cache.folder()
+    _cache.unload_all()
+    _cache.enable(tmp_path if enabled else None)
+    try:
+        tiered = _cache.cached_jit(lambda x: jnp.sin(x) * x, quick_when_short=True)
+        plain = _cache.cached_jit(lambda x: jnp.cos(x) * x)
+        x = jnp.linspace(0.0, 1.0, 5)
+        expected = np.sin(np.asarray(x)) * np.asarray(x)
+        np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+        np.testing.assert_allclose(plain(x), np.cos(np.asarray(x)) * np.asarray(x), rtol=1e-15)
+        stored = set((tmp_path / "programs").glob("*.bin")) if enabled else set()
+        with _cache.short_work():
+            np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+            np.testing.assert_allclose(plain(x), np.cos(np.asarray(x)) * np.asarray(x), rtol=1e-15)
+            np.testing.assert_allclose(jax.jit(jax.vmap(tiered))(x), expected, rtol=1e-15)
+            with _cache.short_work(False):  # an inner block cannot turn it off
+                np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+        if enabled:
+            added = set((tmp_path / "programs").glob("*.bin")) - stored
+            assert len(stored) == 2 and len(added) == 1, (stored, added)  # the quick program alone
+        with _cache.short_work(False):
+            np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+        if enabled:
+            assert len(list((tmp_path / "programs").glob("*.bin"))) == 3
+    finally:
+        _cache.enable(previous)
+        _cache.unload_all()
+
+
+_TIERS = """
+import json, sys
+import numpy as np
+import scpm
+from scpm.io.scenario import bundled_scenario, load_scenario
+from scpm.pipeline import run_scenario, scenario as pipeline
+
+out, tiers = {}, (pipeline.SHORT_RUN, 0)  # the quick programs, then the optimised ones
+for name in sys.argv[1:]:
+    runs = []
+    for short_run in tiers:
+        pipeline.SHORT_RUN = short_run
+        result = run_scenario(load_scenario(bundled_scenario(name)))
+        runs.append((result, [e.to_dict() for e in result.events]))
+    (a, ea), (b, eb) = runs
+    judged = ("kind", "source", "contact", "torque_verdict", "det_order", "numerator_order", "blowup_exponent")
+    regular = a["cond_dk"] < 1e4
+    out[name] = {
+        "events": len(ea),
+        "same": len(ea) == len(eb) and all(all(x.get(k) == y.get(k) for k in judged) for x, y in zip(ea, eb)),
+        "dt": max((abs(x["t"] - y["t"]) for x, y in zip(ea, eb)), default=0.0),
+        "dtau": float(np.max(np.abs(a["tau"] - b["tau"])[regular]) / np.max(np.abs(a["tau"][regular]))),
+    }
+print(json.dumps(out))
+"""
+
+
+def test_a_short_runs_quick_programs_give_the_optimised_programs_numbers():
+    # The program tier of a short run (scpm.pipeline.scenario.SHORT_RUN) changes compile time,
+    # never a result: the same events, kinds and verdicts, event times and torques to round-off.
+    # In a process of its own: the tests compile every program without LLVM's optimisations
+    # (XLA_FLAGS, tests/conftest.py), which would make the two tiers one.
+    env = {k: v for k, v in __import__("os").environ.items() if k not in ("XLA_FLAGS", "SCPM_CACHE_DIR")}
+    done = subprocess.run([sys.executable, "-c", _TIERS, "fig5", "fig8"], capture_output=True, text=True, env=env, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    import json
+
+    for name, figures in json.loads(done.stdout.splitlines()[-1]).items():
+        assert figures["events"] >= 1 and figures["same"], (name, figures)
+        assert figures["dt"] <= 1e-12 and figures["dtau"] <= 1e-11, (name, figures)

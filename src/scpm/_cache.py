@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import contextlib
+import contextvars
 import functools
 import hashlib
 import os
@@ -38,6 +40,21 @@ QUICK = {"xla_backend_optimization_level": 0}
 """XLA options of programs that run on a handful of states (event location, the
 expansions at DK events, the start state): compiled without LLVM's optimisations, in a
 third of the time, where their run time is a small fraction of a run's."""
+
+_short_work: contextvars.ContextVar[bool] = contextvars.ContextVar("scpm_short_work", default=False)
+
+
+@contextlib.contextmanager
+def short_work(enabled: bool = True):
+    """Within the block, the programs of ``cached_jit(quick_when_short=True)`` compile with
+    :data:`QUICK`'s options (a program of its own): for work of a few thousand states at
+    most, whose first run pays mostly for compilation. ``enabled`` False: no change."""
+    token = _short_work.set(enabled or _short_work.get())
+    try:
+        yield
+    finally:
+        _short_work.reset(token)
+
 
 MAP_BUDGET = 20_000
 """Memory maps the loaded programs may hold together before the least recently used
@@ -105,25 +122,35 @@ def _traced(args, kwargs) -> bool:
     return any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves((args, kwargs)))
 
 
-def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_options: dict | None = None):
+def cached_jit(
+    fn=None, *, static_argnames: tuple[str, ...] = (), compiler_options: dict | None = None, quick_when_short: bool = False
+):
     """``jax.jit`` whose compiled programs persist across processes once :func:`enable` is called.
 
     Positional and keyword arguments are pytrees of arrays, except the keywords named in
     ``static_argnames``, which are static. Called inside another ``jit`` it traces like
     ``jax.jit`` (the outer program's options apply). Anything the cache cannot handle
     falls back to the plain jitted function. ``compiler_options`` (XLA options, as for
-    ``jax.jit``) apply to the plain and the stored program alike.
+    ``jax.jit``) apply to the plain and the stored program alike; ``quick_when_short``:
+    :data:`QUICK`'s instead within :func:`short_work`.
     """
     if fn is None:
-        return functools.partial(cached_jit, static_argnames=static_argnames, compiler_options=compiler_options)
+        return functools.partial(
+            cached_jit, static_argnames=static_argnames, compiler_options=compiler_options, quick_when_short=quick_when_short
+        )
     traced = jax.jit(fn, static_argnames=static_argnames)  # what nests in other jits
     jitted = (
         traced if compiler_options is None else jax.jit(fn, static_argnames=static_argnames, compiler_options=compiler_options)
     )
+    quick = jax.jit(fn, static_argnames=static_argnames, compiler_options=QUICK) if quick_when_short else jitted
 
-    keys: dict[tuple, str] = {}  # this function's (pytree, shapes, statics) -> key
+    keys: dict[tuple, str] = {}  # this function's (pytree, shapes, statics, tier) -> key
 
-    def prepare(args, kwargs):
+    def tier() -> tuple[dict | None, Any]:
+        """(XLA options, plain jitted function) of a call now."""
+        return (QUICK, quick) if quick_when_short and _short_work.get() else (compiler_options, jitted)
+
+    def prepare(args, kwargs, options):
         """(key, leaves, treedef, static) of a call, or None for a call inside a trace."""
         static = {k: v for k, v in kwargs.items() if k in static_argnames}
         dynamic = {k: v for k, v in kwargs.items() if k not in static_argnames}
@@ -136,21 +163,22 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
         leaves = [leaf if isinstance(leaf, (np.ndarray, jax.Array)) else jax.numpy.asarray(leaf) for leaf in leaves]
         shapes = tuple((leaf.shape, leaf.dtype, getattr(leaf, "weak_type", False)) for leaf in leaves)
         memo = (treedef, shapes, tuple(sorted(static.items())))
-        key = keys.get(memo)
+        key = keys.get((memo, options is QUICK))
         if key is None:
             line = getattr(getattr(fn, "__code__", None), "co_firstlineno", 0)  # tells lambdas of one scope apart
-            signature = repr((fn.__module__, fn.__qualname__, line, compiler_options, memo))
-            key = keys[memo] = hashlib.sha256((_environment_digest() + signature).encode()).hexdigest()[:32]
+            signature = repr((fn.__module__, fn.__qualname__, line, options, memo))
+            key = keys[memo, options is QUICK] = hashlib.sha256((_environment_digest() + signature).encode()).hexdigest()[:32]
         return key, leaves, treedef, static
 
     @functools.wraps(fn)
     def call(*args, **kwargs):
+        options, plain = tier()
         if _folder is None:
             # jax.jit refuses compiler options on a jit nested in another trace
-            if compiler_options is not None and _traced(args, kwargs):
+            if options is not None and _traced(args, kwargs):
                 return traced(*args, **kwargs)
-            return jitted(*args, **kwargs)
-        prepared = prepare(args, kwargs)
+            return plain(*args, **kwargs)
+        prepared = prepare(args, kwargs, options)
         if prepared is None:
             return traced(*args, **kwargs)
         key, leaves, treedef, static = prepared
@@ -162,19 +190,19 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
             if started is not None and not started.cancel():
                 _loaded[key] = started.result()  # compiling in the background: wait for it
             else:
-                _loaded[key] = _load_or_compile(key, traced, treedef, leaves, static, compiler_options)
+                _loaded[key] = _load_or_compile(key, traced, treedef, leaves, static, options)
             _maps[key] = max(_map_count() - before, 0)
             _drop_least_recent(_folder)
         compiled = _loaded[key]
         if compiled is None:
-            return jitted(*args, **kwargs)
+            return plain(*args, **kwargs)
         try:
             return compiled(*leaves)
         except jax.errors.JaxRuntimeError:
             # A stored program that does not run (a truncated or foreign file): drop it.
             _loaded[key] = None
             (_folder / "programs" / f"{key}.bin").unlink(missing_ok=True)
-            return jitted(*args, **kwargs)
+            return plain(*args, **kwargs)
 
     def precompile(*args, **kwargs) -> None:
         """Start loading or compiling the program of a call with these arguments (their
@@ -182,11 +210,12 @@ def cached_jit(fn=None, *, static_argnames: tuple[str, ...] = (), compiler_optio
         ready, when the call comes. Only with the cache enabled; otherwise nothing."""
         if _folder is None:
             return
-        prepared = prepare(args, kwargs)
+        options, _ = tier()
+        prepared = prepare(args, kwargs, options)
         if prepared is None or prepared[0] in _loaded or prepared[0] in _pending:
             return
         key, leaves, treedef, static = prepared
-        _pending[key] = _compiler().submit(_load_or_compile, key, traced, treedef, leaves, static, compiler_options)
+        _pending[key] = _compiler().submit(_load_or_compile, key, traced, treedef, leaves, static, options)
 
     cached = cast(_CachedJit, call)
     cached.lower = jitted.lower

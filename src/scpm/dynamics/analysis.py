@@ -97,7 +97,7 @@ def _inverse_dynamics(mech, params, path, law, q, *, per_state: bool) -> dict:
     return out
 
 
-def _torque_loop(mech, params, path, law, q):
+def _torque_loop(mech, params, path, law, q, used):
     # One state per iteration of a natively compiled loop: its intermediates stay in
     # registers and cache, where vmap would stream (chunk,)-sized arrays through memory
     # between thousands of small kernels (about 1.3-1.5x slower per state). Its many
@@ -111,15 +111,24 @@ def _torque_loop(mech, params, path, law, q):
     # look distinct, and the same (cos, sin) pairs are evaluated once per read (the
     # five-bar: 14 pairs a state, of 3 distinct angles). In the loop the reads are common
     # subexpressions again, and a handful of gathers costs less than the trigonometry.
-    def body(carried, u):
-        carried = jax.lax.optimization_barrier(carried)
-        return carried, _inverse_dynamics(carried, params, path, law, u, per_state=True)
-
+    #
+    # Rows from ``used`` on (a chunk's padding) are skipped: zeros, not torques. A verdict's
+    # few states then cost what they are, not a whole chunk. The skipped branch needs the
+    # output's shapes, which eval_shape takes from the same jitted function as the loop
+    # (one trace serves both).
     with trig_once():
-        return jax.lax.scan(body, mech, q)[1]
+        one = jax.jit(lambda carried, u: _inverse_dynamics(carried, params, path, law, u, per_state=True))
+        blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(one, mech, q[0]))
+
+        def body(carried, row):
+            carried = jax.lax.optimization_barrier(carried)
+            u, i = row
+            return carried, jax.lax.cond(i < used, lambda: one(carried, u), lambda: blank)
+
+        return jax.lax.scan(body, mech, (q, jnp.arange(q.shape[0])))[1]
 
 
-_torque_loop_program = cached_jit(_torque_loop)
+_torque_loop_program = cached_jit(_torque_loop, quick_when_short=True)
 
 
 def inverse_dynamics_batch(mech: Mechanism, params: DynamicParameters, path: Path, law: TimeLaw, q) -> dict:
@@ -128,7 +137,7 @@ def inverse_dynamics_batch(mech: Mechanism, params: DynamicParameters, path: Pat
     One program per N: :func:`trajectory_dynamics` calls it in chunks of a few fixed
     sizes. Returns device arrays, leading axis N.
     """
-    return _torque_loop_program(mech, params, path, law, q)
+    return _torque_loop_program(mech, params, path, law, q, np.asarray(len(q), np.int32))
 
 
 @jax.jit
@@ -229,7 +238,7 @@ def _exact_in_chunks(mech, params, path, law, q: np.ndarray) -> dict[str, np.nda
         part = q[start : start + used]
         if used < chunk:
             part = np.concatenate([part, np.repeat(part[-1:], chunk - used, axis=0)])
-        return inverse_dynamics_batch(mech, params, path, law, part), start, used
+        return _torque_loop_program(mech, params, path, law, part, np.asarray(used, np.int32)), start, used
 
     out: dict[str, np.ndarray] = {}
     pending = launch(*layout[0])
@@ -261,7 +270,7 @@ def precompile_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, 
     of :func:`torque_verdicts` in the background, to overlap the simulation that comes
     first (with the program cache enabled; see ``scpm._cache.cached_jit``)."""
     size = mech.n + 1
-    _torque_loop_program.precompile(mech, params, path, law, np.zeros((CHUNKS[-1], size)))
+    _torque_loop_program.precompile(mech, params, path, law, np.zeros((CHUNKS[-1], size)), np.asarray(0, np.int32))
 
 
 def _flow_steps(mech, path, law, q, offsets, projections: int) -> dict[str, np.ndarray]:

@@ -12,6 +12,7 @@ from typing import cast
 
 import numpy as np
 
+from scpm._cache import short_work
 from scpm.dynamics.analysis import precompile_dynamics, torque_verdicts, trajectory_dynamics, with_dynamics
 from scpm.errors import ScpmError
 from scpm.mechanisms import Mechanism
@@ -107,21 +108,35 @@ def resolve_step(scenario: Scenario) -> Scenario:
     return dataclasses.replace(scenario, step=step)
 
 
+SHORT_RUN = 2048
+"""Steps up to which a run's per-sample programs (integration, samples, torques) compile
+without LLVM's optimisations (``scpm._cache.short_work``): a first run of 350 HEXA steps
+then compiles in about 3 s less, and a warm one computes its samples in a few tens of
+milliseconds more. Longer runs, whose samples outweigh compilation, keep the optimised
+programs."""
+
+
+def _short(scenario: Scenario):
+    """The program tier of a scenario whose step is resolved: short_work for short runs."""
+    return short_work(scenario.duration / float(scenario.step) <= SHORT_RUN)
+
+
 def run_scenario(scenario: Scenario, *, stop_at_stationary: bool | None = None) -> SimulationResult:
     """Simulate a scenario, with torques if it has dynamics; ``stop_at_stationary`` overrides the scenario's."""
     scenario = resolve_step(scenario)
-    _precompile_dynamics(scenario)
-    result = simulate(scenario.mechanism, scenario.path, scenario.law, scenario.q0, **_options(scenario, stop_at_stationary))
-    if scenario.dynamics is None:
-        return result
-    return with_dynamics(
-        result,
-        scenario.mechanism,
-        scenario.dynamics,
-        scenario.path,
-        scenario.law,
-        derivatives=scenario.derivatives,
-    )
+    with _short(scenario):
+        _precompile_dynamics(scenario)
+        result = simulate(scenario.mechanism, scenario.path, scenario.law, scenario.q0, **_options(scenario, stop_at_stationary))
+        if scenario.dynamics is None:
+            return result
+        return with_dynamics(
+            result,
+            scenario.mechanism,
+            scenario.dynamics,
+            scenario.path,
+            scenario.law,
+            derivatives=scenario.derivatives,
+        )
 
 
 def stream_scenario(scenario: Scenario, consume: SampleConsumer, *, stop_at_stationary: bool | None = None) -> StreamedRun:
@@ -133,6 +148,12 @@ def stream_scenario(scenario: Scenario, consume: SampleConsumer, *, stop_at_stat
     computed whole (as :func:`run_scenario`), then handed over in blocks.
     """
     scenario = resolve_step(scenario)
+    with _short(scenario):
+        return _stream(scenario, consume, stop_at_stationary)
+
+
+def _stream(scenario: Scenario, consume: SampleConsumer, stop_at_stationary: bool | None) -> StreamedRun:
+    """:func:`stream_scenario` of a scenario whose step is resolved."""
     params = scenario.dynamics
     if params is not None and scenario.derivatives != "exact":
         return _replayed(run_scenario(scenario, stop_at_stationary=stop_at_stationary), consume)

@@ -214,7 +214,7 @@ def _full_block(mech, path, law, q, status, n_valid, step, stationary_tol, *, co
     return buffer, q, status, n_valid
 
 
-@cached_jit(static_argnames=("correction_iterations", "stop_at_stationary"))
+@cached_jit(static_argnames=("correction_iterations", "stop_at_stationary"), quick_when_short=True)
 def _partial_block(
     mech, path, law, q, status, n_valid, step, stationary_tol, n_steps, *, correction_iterations, stop_at_stationary
 ):
@@ -319,7 +319,7 @@ def sample(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Arr
     }
 
 
-@cached_jit
+@cached_jit(quick_when_short=True)
 def _sample_rows(mech: Mechanism, path: Path, law: TimeLaw, q: Array) -> dict[str, Array]:
     return jax.vmap(sample, in_axes=(None, None, None, 0))(mech, path, law, q)
 
