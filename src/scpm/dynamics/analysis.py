@@ -35,7 +35,7 @@ from scpm.dynamics.singular_limit import (
 from scpm.mechanisms.base import Mechanism, trig_once
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
-from scpm.sc.dense import DenseOutput
+from scpm.sc.dense import steps_from
 from scpm.sc.integrator import SimulationResult, velocity
 from scpm.sc.timelaw import TimeLaw
 from scpm.sc.trajectory import Trajectory
@@ -273,22 +273,11 @@ def precompile_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, 
     _torque_loop_program.precompile(mech, params, path, law, np.zeros((CHUNKS[-1], size)), np.asarray(0, np.int32))
 
 
-def _flow_steps(mech, path, law, q, offsets, projections: int) -> dict[str, np.ndarray]:
-    """The dense output's map from one state q (n+1,): one RK4 step of each offset (M,) [s],
-    then ``projections`` projections onto h = 0, with the rates and measures at each
-    (:meth:`scpm.sc.dense.DenseOutput.describe`): the compiled location program of the run,
-    no program of its own."""
-    span = 2.0 * float(np.max(np.abs(offsets), initial=0.0)) + 1.0  # every offset nearer the first sample
-    return DenseOutput(mech, path, law, [0.0, span], np.stack([q, q]), projections).describe(offsets)
-
-
-def _offsets(mech, path, law, at_event, dtheta_p) -> np.ndarray:
+def _offsets(mech, at_event, dq, dtheta_p, path) -> np.ndarray:
     """The expansion offsets [s] of each event state (m, n+1), shape (m, len(RADII), NODES),
-    from its joint rates: those of the SC flow and the passive ones ``dtheta_p`` (m, n_p)."""
+    from its joint rates: those of the SC flow ``dq`` (m, n+1) and the passive ones
+    ``dtheta_p`` (m, n_p)."""
     m, n, k = len(at_event), mech.n, mech.k
-    # one sample per event, a second apart: each query falls on its event's state exactly
-    times = np.arange(max(m, 2), dtype=float)
-    dq = DenseOutput(mech, path, law, times, at_event[np.minimum(np.arange(len(times)), m - 1)], 0).describe(times[:m])["dq"]
     rates = np.concatenate([dq[:, 1:, None], np.asarray(dtheta_p).reshape(m, n, k - 1)], axis=2)
     angular = mech.angular_joints
     phi = np.zeros((m, n, k))
@@ -310,10 +299,15 @@ def torque_verdicts(
     if not dk:
         return verdicts
     at_event = np.array([result.events[i].q for i in dk])
+    # The expansion's states come from the dense output's program (no program of their own):
+    # the flow's rates at the events (a zero step, no projection: velocity(q) exactly), then
+    # one RK4 step by each offset and PROJECTIONS projections.
     out = trajectory_dynamics(mech, params, path, law, at_event)
-    offsets = _offsets(mech, path, law, at_event, out["dtheta_p"])
-    states = np.concatenate([_flow_steps(mech, path, law, q, o.ravel(), PROJECTIONS)["q"] for q, o in zip(at_event, offsets)])
-    terms = trajectory_dynamics(mech, params, path, law, states)
+    dq = steps_from(mech, path, law, at_event, np.zeros(len(dk)), 0)["dq"]
+    offsets = _offsets(mech, at_event, dq, out["dtheta_p"], path)
+    per_event = offsets[0].size
+    nodes = steps_from(mech, path, law, np.repeat(at_event, per_event, axis=0), offsets.reshape(-1), PROJECTIONS)
+    terms = trajectory_dynamics(mech, params, path, law, nodes["q"])
     expansion = {k: terms[k].reshape(len(dk), -1, *terms[k].shape[1:]) for k in ("d_x_f", "rhs", "d_theta_f")}
     limits = singular_limits(
         np.array([result.events[i].t for i in dk]), offsets, expansion["d_x_f"], expansion["rhs"], expansion["d_theta_f"]

@@ -163,6 +163,70 @@ def _locate(
     return over_queries(one, (window, first, lo, hi, which, derivative), row, batching)
 
 
+QUERIES = 64
+"""Queries per call of the location program: one batch shape, so it compiles once."""
+
+
+def _queries(
+    model, windows, first, scalars, lo, hi, which, derivative, locate, time_tol, iterations, batching, *, precompile=False
+):
+    """``_locate`` over the queries (leading axis of windows, first, lo, hi, which and
+    derivative) in chunks of :data:`QUERIES`; scalars = (last, t0, step). With
+    ``precompile``, start compiling its program instead (on the first query's shapes)."""
+
+    def run(window, first, lo, hi, which, derivative, row):
+        program = _locate.precompile if precompile else _locate
+        return program(
+            *model,
+            window,
+            first,
+            *(np.asarray(v) for v in scalars),
+            lo,
+            hi,
+            which,
+            derivative,
+            np.asarray(locate),
+            np.asarray(time_tol),
+            row,
+            np.asarray(iterations, np.int32),
+            batching=batching,
+        )
+
+    which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+    columns = (windows, np.asarray(first), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), which, derivative)
+    columns += (np.arange(len(columns[2])),)
+    if precompile:
+        return run(*(np.repeat(c[:1], QUERIES, axis=0) for c in columns))
+    return in_chunks(run, *columns, sizes=(QUERIES,))
+
+
+def steps_from(mech, path, law, states, offsets, correction_iterations: int) -> dict[str, np.ndarray]:
+    """The dense output's map from given states: ``states[j]`` (n+1,) moved by one RK4 step of
+    ``offsets[j]`` [s], then ``correction_iterations`` projections onto h = 0, with the
+    fields of :meth:`DenseOutput.describe` at each; states (M, n+1), offsets (M,).
+
+    The location program's work (no program of its own): each query's window holds its
+    state alone, so that the step is the offset exactly.
+    """
+    states = np.asarray(states, dtype=float)
+    windows = np.repeat(states[:, None], WINDOW, axis=1)
+    zeros = np.zeros(len(states), dtype=int)
+    return _queries(
+        (mech, path, law),
+        windows,
+        zeros,
+        (0, 0.0, 1.0),
+        offsets,
+        offsets,
+        zeros,
+        zeros,
+        False,
+        1e-12,
+        correction_iterations,
+        default_batching(),
+    )[1]
+
+
 class DenseOutput:
     """q(t) of a sampled SC trajectory at any time in its window, compiled once per model.
 
@@ -204,37 +268,24 @@ class DenseOutput:
         q = self.describe(np.atleast_1d(times))["q"]
         return q[0] if times.ndim == 0 else q
 
-    _CHUNK = 64  # queries per call: one batch shape, so each program compiles once
-
     def _run(self, lo, hi, which, derivative, locate: bool, *, precompile: bool = False):
         first = window_starts(lo, self.t0, self.step, len(self.samples))
         windows = self.samples[first[:, None] + np.arange(WINDOW)]
-        scalars = (np.asarray(self.last), np.asarray(self.t0), np.asarray(self.step))
-
-        def run(*columns):
-            window, first, lo, hi, which, derivative, row = columns
-            program = _locate.precompile if precompile else _locate
-            return program(
-                *self.model,
-                window,
-                first,
-                *scalars,
-                lo,
-                hi,
-                which,
-                derivative,
-                np.asarray(locate),
-                np.asarray(self.time_tol),
-                row,
-                np.asarray(self.correction_iterations, np.int32),
-                batching=self.batching,
-            )
-
-        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-        columns = (windows, first, lo, hi, which, derivative, np.arange(len(lo)))
-        if precompile:
-            return run(*(np.repeat(c[:1], self._CHUNK, axis=0) for c in columns))
-        return in_chunks(run, *columns, sizes=(self._CHUNK,))
+        return _queries(
+            self.model,
+            windows,
+            first,
+            (self.last, self.t0, self.step),
+            lo,
+            hi,
+            which,
+            derivative,
+            locate,
+            self.time_tol,
+            self.correction_iterations,
+            self.batching,
+            precompile=precompile,
+        )
 
     def precompile(self) -> None:
         """Start compiling the location program in the background (``cached_jit.precompile``)."""
