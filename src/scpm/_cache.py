@@ -80,11 +80,17 @@ def loaded_programs() -> dict[str, int]:
     return {key: _maps.get(key, 0) for key in _loaded}
 
 
-def unload_all() -> None:
-    """Forget every loaded program; stored ones load again from their files when next called."""
+def cancel_precompiles() -> None:
+    """Drop the precompiles not yet started (the one compiling finishes): for a process that
+    stops, which would otherwise compile its whole queue before it exits."""
     for started in _pending.values():
         started.cancel()
     _pending.clear()
+
+
+def unload_all() -> None:
+    """Forget every loaded program; stored ones load again from their files when next called."""
+    cancel_precompiles()
     _loaded.clear()
     _maps.clear()
 

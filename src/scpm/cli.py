@@ -120,9 +120,10 @@ def _command(argv: list[str] | None) -> int:
 def _interrupted(exc: KeyboardInterrupt) -> int:
     """Print ``scpm: interrupted; NOTE`` and return the exit code of the signal. A second
     signal while the line is printed is the same interrupt (not a traceback)."""
-    from scpm import _files
+    from scpm import _cache, _files
     from scpm.errors import Interrupted
 
+    _cache.cancel_precompiles()  # the exit would otherwise wait for the programs queued for later
     interrupted = exc if isinstance(exc, Interrupted) else Interrupted(signal.SIGINT)
     with _files.held_interrupts():
         print(f"scpm: interrupted; {interrupted.note}", file=sys.stderr)

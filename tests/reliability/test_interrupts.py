@@ -58,7 +58,11 @@ def interrupt(hook: str, sig: int, *args) -> tuple[int, list[str]]:
         proc.kill()
         pytest.fail(f"the hook {hook} was not reached: {lines} {proc.communicate()}")
     proc.send_signal(sig)
-    _, rest = proc.communicate(timeout=120)
+    try:
+        _, rest = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # seen once in a CI-like run (mid_stream, SIGINT): say what it printed
+        proc.kill()
+        pytest.fail(f"{hook}: still running 120 s after the signal; stderr {lines + proc.communicate()[1].splitlines()}")
     lines += rest.splitlines()
     return proc.returncode, [line for line in lines if not line.startswith("HOOK ")]
 
