@@ -4,14 +4,6 @@ sets the signal handlers before this package is imported) and ends here."""
 import os
 import signal
 import sys
-import threading
-
-
-def _left_computing() -> list[threading.Thread]:
-    """Threads that still run besides this one (not daemons), which Python would wait for
-    at exit: the chunks an interrupted ``scpm sweep --workers N`` had in flight, which
-    cannot be stopped in the middle of an XLA computation and whose rows nobody will write."""
-    return [t for t in threading.enumerate() if t is not threading.main_thread() and t.is_alive() and not t.daemon]
 
 
 def _exiting(signum: int, frame=None) -> None:
@@ -36,9 +28,13 @@ def main() -> None:
     # Once the command is over a signal only cuts the exit short (_exiting): not the handlers
     # from before the command, whose "nothing written" would no longer be true.
     code = cli_main(then=_exiting)
-    if code in EXIT_INTERRUPTED.values() and _left_computing():
-        # Interrupted: end now rather than wait at exit for computations whose results are
-        # discarded (the command has cleaned up and said what it left).
+    if code in EXIT_INTERRUPTED.values():
+        # Interrupted: the command has cleaned up and said what it left, so end now. Python's
+        # exit would first wait for the threads still at work, whose results nobody takes
+        # (the chunks an interrupted `scpm sweep --workers N` had in flight: an XLA
+        # computation cannot be stopped midway; a program compiling for later), then
+        # finalize modules that a daemon thread may still be importing (matplotlib, for
+        # --figure).
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(code)

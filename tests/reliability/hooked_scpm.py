@@ -83,6 +83,8 @@ def install(hook: str) -> None:
 
 if __name__ == "__main__":
     install(sys.argv[1])
-    from scpm.cli import main
+    import runpy
 
-    sys.exit(main(sys.argv[2:]))
+    # python -m scpm ARGS, with its way out (an interrupted command's included)
+    sys.argv[1:] = sys.argv[2:]
+    runpy.run_module("scpm", run_name="__main__", alter_sys=True)
