@@ -1,5 +1,6 @@
 """The persistent trace cache gives the same results as plain jit, across processes."""
 
+import contextlib
 import dataclasses
 import subprocess
 import sys
@@ -18,15 +19,31 @@ def kinematic_demo():
     return dataclasses.replace(load_scenario(bundled_scenario("demo")), dynamics=None)
 
 
-@pytest.fixture
-def cache_folder(tmp_path):
-    """An empty cache of the test's own, the run's cache (tests/conftest.py) put aside."""
+@contextlib.contextmanager
+def _own_cache(folder):
+    """The program cache at ``folder`` (None: off) within, the run's (tests/conftest.py) put aside."""
     previous = _cache.folder()
     _cache.unload_all()
-    _cache.enable(tmp_path)
-    yield tmp_path
-    _cache.enable(previous)
-    _cache.unload_all()
+    _cache.enable(folder)
+    try:
+        yield folder
+    finally:
+        _cache.enable(previous)
+        _cache.unload_all()
+
+
+@pytest.fixture
+def cache_folder(tmp_path):
+    """An empty cache of the test's own."""
+    with _own_cache(tmp_path) as folder:
+        yield folder
+
+
+@pytest.fixture(params=[False, True], ids=["no-cache", "cache"])
+def cache_or_none(request, tmp_path):
+    """No program cache, then an empty one of the test's own (its folder)."""
+    with _own_cache(tmp_path if request.param else None) as folder:
+        yield folder
 
 
 def test_cached_run_equals_plain_run(cache_folder):
@@ -132,8 +149,7 @@ def test_functions_with_the_same_arguments_keep_their_own_programs(cache_folder)
     assert len(list((cache_folder / "programs").glob("*.bin"))) == 4
 
 
-@pytest.mark.parametrize("enabled", [False, True], ids=["no-cache", "cache"])
-def test_functions_with_compiler_options_nest_in_other_traces(enabled, tmp_path):
+def test_functions_with_compiler_options_nest_in_other_traces(cache_or_none):
     # jax.jit refuses compiler options on a nested jit: a cached_jit with options called inside
     # another jit (or vmap) must trace as the plain function, with or without a program cache
     # (the sweep's batched start states call the IK branches so; a run without the cache, as
@@ -141,56 +157,42 @@ def test_functions_with_compiler_options_nest_in_other_traces(enabled, tmp_path)
     import jax
     import jax.numpy as jnp
 
-    previous = _cache.folder()
-    _cache.unload_all()
-    _cache.enable(tmp_path if enabled else None)
-    try:
-        quick = _cache.cached_jit(lambda x: jnp.sin(x) * x, compiler_options={"xla_backend_optimization_level": 0})
-        outer = _cache.cached_jit(lambda xs: jax.vmap(quick)(xs) + 1.0)
-        x = jnp.linspace(0.0, 1.0, 5)
-        np.testing.assert_allclose(outer(x), np.sin(np.asarray(x)) * np.asarray(x) + 1.0, rtol=1e-15)
-        np.testing.assert_allclose(jax.jit(jax.grad(quick))(0.5), np.cos(0.5) * 0.5 + np.sin(0.5), rtol=1e-15)
-        np.testing.assert_allclose(quick(x), np.sin(np.asarray(x)) * np.asarray(x), rtol=1e-15)
-    finally:
-        _cache.enable(previous)
-        _cache.unload_all()
+    quick = _cache.cached_jit(lambda x: jnp.sin(x) * x, compiler_options={"xla_backend_optimization_level": 0})
+    outer = _cache.cached_jit(lambda xs: jax.vmap(quick)(xs) + 1.0)
+    x = jnp.linspace(0.0, 1.0, 5)
+    np.testing.assert_allclose(outer(x), np.sin(np.asarray(x)) * np.asarray(x) + 1.0, rtol=1e-15)
+    np.testing.assert_allclose(jax.jit(jax.grad(quick))(0.5), np.cos(0.5) * 0.5 + np.sin(0.5), rtol=1e-15)
+    np.testing.assert_allclose(quick(x), np.sin(np.asarray(x)) * np.asarray(x), rtol=1e-15)
 
 
-@pytest.mark.parametrize("enabled", [False, True], ids=["no-cache", "cache"])
-def test_short_work_compiles_its_own_quick_program(enabled, tmp_path):
+def test_short_work_compiles_its_own_quick_program(cache_or_none):
     # Within short_work a quick_when_short program compiles with QUICK's options, as a program
     # of its own (a second file in the cache), with the same results; nested in another trace
     # it traces as the plain function; outside, and for other programs, nothing changes.
     import jax
     import jax.numpy as jnp
 
-    previous = _cache.folder()
-    _cache.unload_all()
-    _cache.enable(tmp_path if enabled else None)
-    try:
-        tiered = _cache.cached_jit(lambda x: jnp.sin(x) * x, quick_when_short=True)
-        plain = _cache.cached_jit(lambda x: jnp.cos(x) * x)
-        x = jnp.linspace(0.0, 1.0, 5)
-        expected = np.sin(np.asarray(x)) * np.asarray(x)
+    folder = cache_or_none
+    tiered = _cache.cached_jit(lambda x: jnp.sin(x) * x, quick_when_short=True)
+    plain = _cache.cached_jit(lambda x: jnp.cos(x) * x)
+    x = jnp.linspace(0.0, 1.0, 5)
+    expected = np.sin(np.asarray(x)) * np.asarray(x)
+    np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+    np.testing.assert_allclose(plain(x), np.cos(np.asarray(x)) * np.asarray(x), rtol=1e-15)
+    stored = set((folder / "programs").glob("*.bin")) if folder else set()
+    with _cache.short_work():
         np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
         np.testing.assert_allclose(plain(x), np.cos(np.asarray(x)) * np.asarray(x), rtol=1e-15)
-        stored = set((tmp_path / "programs").glob("*.bin")) if enabled else set()
-        with _cache.short_work():
+        np.testing.assert_allclose(jax.jit(jax.vmap(tiered))(x), expected, rtol=1e-15)
+        with _cache.short_work(False):  # an inner block cannot turn it off
             np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
-            np.testing.assert_allclose(plain(x), np.cos(np.asarray(x)) * np.asarray(x), rtol=1e-15)
-            np.testing.assert_allclose(jax.jit(jax.vmap(tiered))(x), expected, rtol=1e-15)
-            with _cache.short_work(False):  # an inner block cannot turn it off
-                np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
-        if enabled:
-            added = set((tmp_path / "programs").glob("*.bin")) - stored
-            assert len(stored) == 2 and len(added) == 1, (stored, added)  # the quick program alone
-        with _cache.short_work(False):
-            np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
-        if enabled:
-            assert len(list((tmp_path / "programs").glob("*.bin"))) == 3
-    finally:
-        _cache.enable(previous)
-        _cache.unload_all()
+    if folder:
+        added = set((folder / "programs").glob("*.bin")) - stored
+        assert len(stored) == 2 and len(added) == 1, (stored, added)  # the quick program alone
+    with _cache.short_work(False):
+        np.testing.assert_allclose(tiered(x), expected, rtol=1e-15)
+    if folder:
+        assert len(list((folder / "programs").glob("*.bin"))) == 3
 
 
 _TIERS = """
