@@ -273,7 +273,7 @@ def precompile_dynamics(mech: Mechanism, params: DynamicParameters, path: Path, 
     _torque_loop_program.precompile(mech, params, path, law, np.zeros((CHUNKS[-1], size)), np.asarray(0, np.int32))
 
 
-def _offsets(mech, at_event, dq, dtheta_p, path) -> np.ndarray:
+def _offsets(mech, path, at_event, dq, dtheta_p) -> np.ndarray:
     """The expansion offsets [s] of each event state (m, n+1), shape (m, len(RADII), NODES),
     from its joint rates: those of the SC flow ``dq`` (m, n+1) and the passive ones
     ``dtheta_p`` (m, n_p)."""
@@ -304,7 +304,7 @@ def torque_verdicts(
     # one RK4 step by each offset and PROJECTIONS projections.
     out = trajectory_dynamics(mech, params, path, law, at_event)
     dq = steps_from(mech, path, law, at_event, np.zeros(len(dk)), 0)["dq"]
-    offsets = _offsets(mech, at_event, dq, out["dtheta_p"], path)
+    offsets = _offsets(mech, path, at_event, dq, out["dtheta_p"])
     per_event = offsets[0].size
     nodes = steps_from(mech, path, law, np.repeat(at_event, per_event, axis=0), offsets.reshape(-1), PROJECTIONS)
     terms = trajectory_dynamics(mech, params, path, law, nodes["q"])

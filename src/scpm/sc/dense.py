@@ -72,9 +72,7 @@ def _state_at(mech, path, law, window, first, last, t0, step, time, correction_i
     k = jnp.clip(jnp.round((time - t0) / step).astype(int), 0, last)
     k = jnp.clip(k, first, first + window.shape[0] - 1)
     q = rk4_step(mech, path, law, window[k - first], time - (t0 + k * step))
-    if not isinstance(correction_iterations, int) or correction_iterations:
-        q = project_to_closure(mech, path, q, correction_iterations)
-    return q
+    return project_to_closure(mech, path, q, correction_iterations)
 
 
 def _describe_one(mech, path, law, window, first, last, t0, step, time, correction_iterations):
@@ -192,9 +190,9 @@ def _queries(
             batching=batching,
         )
 
+    lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-    columns = (windows, np.asarray(first), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float), which, derivative)
-    columns += (np.arange(len(columns[2])),)
+    columns = (windows, np.asarray(first), lo, hi, which, derivative, np.arange(len(lo)))
     if precompile:
         return run(*(np.repeat(c[:1], QUERIES, axis=0) for c in columns))
     return in_chunks(run, *columns, sizes=(QUERIES,))

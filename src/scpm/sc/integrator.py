@@ -94,7 +94,7 @@ def project_to_closure(mech: Mechanism, path: Path, q: Array, iterations: int | 
         damping = 1e-14 * jnp.trace(gram) / gram.shape[0] + jnp.finfo(q.dtype).tiny
         return q - jac.T @ solve_spd(gram + damping * jnp.eye(gram.shape[0]), residual)
 
-    if not isinstance(iterations, int) or (iterations > 1 and mech.n >= ROLLED_FROM):
+    if isinstance(iterations, jax.Array) or (iterations > 1 and mech.n >= ROLLED_FROM):
         return jax.lax.fori_loop(0, iterations, lambda _, u: newton(u), q)
     for _ in range(iterations):
         q = newton(q)
