@@ -165,3 +165,45 @@ def test_a_batch_of_events_gives_each_events_own_verdict(rng):
         )
         == []
     )
+
+
+def _centre_from_eigenvalues(values: np.ndarray) -> float:
+    """The roots' mean within CLUSTER by an independent route: all roots of the interpolant as
+    the eigenvalues of its companion matrix (``np.roots``)."""
+    cheb = np.polynomial.chebyshev.chebfit(np.cos(np.pi * (np.arange(sl.NODES) + 0.5) / sl.NODES), values, sl.NODES - 1)
+    roots = np.polynomial.chebyshev.chebroots(np.trim_zeros(cheb, "b")) if np.any(cheb) else np.zeros(0)
+    near = roots[np.abs(roots) < sl.CLUSTER]
+    return float(np.mean(near.real)) if near.size else 0.0
+
+
+def test_cluster_centres_by_contour_agree_with_all_roots(rng, monkeypatch):
+    """The contour integrals' roots mean equals the mean of the roots found one by one, over random
+    clusters of one to four roots (spread from 1e-6 to 0.3 of the radius, some of them complex
+    pairs) beside far roots, with round-off noise on the values; the polynomials whose roots lie
+    near |u| = CLUSTER (where the rule loses digits) take the roots-one-by-one route and agree too."""
+    u = np.cos(np.pi * (np.arange(sl.NODES) + 0.5) / sl.NODES)
+    values, wanted, near_circle = [], [], []
+    for case in range(400):
+        count = rng.integers(1, 5)
+        spread = 10.0 ** rng.uniform(-6, np.log10(0.3))
+        roots = list(rng.uniform(-spread, spread, count))
+        if case % 10 == 0:  # one root within 10 % of the circle
+            roots[0] = sl.CLUSTER * rng.uniform(0.9, 1.1) * rng.choice([-1, 1])
+        if rng.random() < 0.3:  # a complex pair
+            z = complex(rng.uniform(-spread, spread), rng.uniform(0, spread))
+            roots += [z, z.conjugate()]
+        roots += list(rng.uniform(0.5, 1.5, rng.integers(0, 3)) * rng.choice([-1, 1]))
+        poly = np.real(np.prod(u[:, None] - np.asarray(roots)[None, :], axis=1)) * (1.0 + 0.3 * u**2)
+        values.append(poly * rng.uniform(0.1, 10.0) + rng.normal(0, 1e-15, sl.NODES))
+        wanted.append(_centre_from_eigenvalues(values[-1]))
+        near_circle.append(np.any(np.abs(np.log(np.abs(roots) / sl.CLUSTER)) < np.log(1.05)))
+    one_by_one = []
+    by_roots = sl._centre_by_roots
+    monkeypatch.setattr(sl, "_centre_by_roots", lambda v: one_by_one.append(v) or by_roots(v))
+    got = sl._cluster_centres(np.array(values))
+    # Mean of roots that round-off perturbs by up to eps^(1/4) each (a 4-fold cluster): the two
+    # routes agree to what either knows of them.
+    np.testing.assert_allclose(got, wanted, rtol=0, atol=1e-9)
+    # the roots one by one for (at least) the roots within 5 % of the circle, the contour for most
+    assert np.sum(near_circle) >= 20 and np.sum(near_circle) <= len(one_by_one) <= 0.25 * len(values)
+    assert sl._cluster_centres(np.zeros((1, sl.NODES)))[0] == 0.0  # D = 0: no cluster

@@ -48,6 +48,7 @@ import jax.numpy as jnp
 import numpy as np
 from numpy.polynomial import chebyshev
 
+from scpm._linalg import det as small_det
 from scpm.dynamics.kinematics import joint_coordinates, passive_rates
 from scpm.mechanisms.base import Mechanism
 from scpm.paths import Path
@@ -208,12 +209,20 @@ def expansion_states(mech: Mechanism, path: Path, law: TimeLaw, q):
     return offsets, jax.vmap(at)(offsets.ravel())
 
 
-def _cramer_numerator(d_x_f: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """adj(D_x f)^T r by Cramer's rule: element i = det of D_x f^T with column i replaced by r; (..., n)."""
+def expansion_terms(d_x_f, rhs, d_theta_f, xp=np):
+    """D = det D_x f and N = D_theta f adj(D_x f)^T r at expansion states, from (20)'s terms.
+
+    d_x_f (..., n, n), rhs (..., n) = r = d_x - h, d_theta_f (..., n) (its diagonal); ``xp``
+    the array module, np or jnp (with jnp: one state, d_x_f (n, n)). Returns D (...) and
+    N (..., n), N_i by Cramer's rule: the det of D_x f^T with column i replaced by r, times
+    D_theta f_ii.
+    """
+    det = np.linalg.det if xp is np else small_det
     n = d_x_f.shape[-1]
-    transposed = np.swapaxes(d_x_f, -1, -2)
-    columns = np.arange(n)
-    return np.stack([np.linalg.det(np.where(columns == i, rhs[..., :, None], transposed)) for i in range(n)], axis=-1)
+    transposed = xp.swapaxes(d_x_f, -1, -2)
+    columns = xp.arange(n)
+    replaced = [det(xp.where(columns == i, rhs[..., :, None], transposed)) for i in range(n)]
+    return det(d_x_f), d_theta_f * xp.stack(replaced, axis=-1)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -224,17 +233,26 @@ class _Expansion:
     floors: np.ndarray  # (B, NODES, m)
 
 
-def _expand(values: np.ndarray, centre: np.ndarray) -> _Expansion:
-    """Taylor coefficients about ``centre`` (B,) of functions sampled at the Chebyshev nodes.
+def _taylor_transform(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The map from Chebyshev coefficients to Taylor coefficients about ``centre`` (B,), shape
+    (B, NODES, NODES), and the norms of its rows (B, NODES) (they scale a coefficient's floor)."""
+    shift = _taylor_shift(centre)
+    transform = (shift.reshape(-1, NODES) @ _chebyshev_to_taylor()).reshape(shift.shape)
+    return transform, np.sqrt(np.einsum("bij,bij->bi", transform, transform))
+
+
+def _expand(values: np.ndarray, transform: tuple[np.ndarray, np.ndarray]) -> _Expansion:
+    """Taylor coefficients by ``transform`` (:func:`_taylor_transform`) of functions sampled at
+    the Chebyshev nodes.
 
     values : (B, NODES, m). The round-off floor of each Chebyshev coefficient is the level
     of the tail plateau (median of the last third), at least eps times the values.
     """
-    cheb = _interpolation() @ values  # (B, NODES, m)
+    matrix, row_norms = transform
+    cheb = np.einsum("ij,bjm->bim", _interpolation(), values)  # (B, NODES, m)
     tail = np.median(np.abs(cheb[:, -(NODES // 3) :]), axis=1)
     noise = np.maximum(tail, np.finfo(float).eps * np.max(np.abs(values), axis=1)) + np.finfo(float).tiny
-    transform = _taylor_shift(centre) @ _chebyshev_to_taylor()  # (B, NODES, NODES)
-    return _Expansion(transform @ cheb, np.linalg.norm(transform, axis=2)[:, :, None] * noise[:, None, :])
+    return _Expansion(np.einsum("bij,bjm->bim", matrix, cheb), row_norms[:, :, None] * noise[:, None, :])
 
 
 def _orders(expansion: _Expansion) -> np.ndarray:
@@ -244,31 +262,64 @@ def _orders(expansion: _Expansion) -> np.ndarray:
     return np.where(significant.any(axis=1), np.argmax(significant, axis=1), -1)
 
 
+CONTOUR = 128
+"""Points of the trapezoidal rule on the circle |u| = ``CLUSTER``. Its error falls like
+(r / CLUSTER)^CONTOUR for a root at |u| = r inside and (CLUSTER / r)^CONTOUR outside."""
+
+
+@functools.cache
+def _contour() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points u_j on |u| = CLUSTER, and T_k(u_j), T_k'(u_j) (CONTOUR, NODES) to evaluate a
+    Chebyshev series and its derivative there."""
+    u = CLUSTER * np.exp(2j * np.pi * np.arange(CONTOUR) / CONTOUR)
+    eye = np.eye(NODES)
+    values = np.stack([chebyshev.chebval(u, eye[k]) for k in range(NODES)], axis=1)
+    slopes = np.stack([chebyshev.chebval(u, chebyshev.chebder(eye[k])) for k in range(NODES)], axis=1)
+    return u, values, slopes
+
+
+COUNT_TOL = 1e-11
+"""How far from an integer the contour's root count may be (and the imaginary part of the
+roots' sum from zero, in units of CLUSTER) for its sum to be used: the sum is then within
+about this fraction of CLUSTER (the rule's error, the same for both); a root nearer the
+circle than a factor 1.2 either way fails it, and the roots are computed one by one."""
+
+
 def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
     """Mean of the roots of each D's interpolant within ``CLUSTER`` of u = 0 (0 if none): (E,) for
     det_values (E, NODES).
 
-    The roots are ``np.roots``' (the eigenvalues of the companion matrix), computed for all
-    polynomials of full degree with a nonzero constant term at once, and one by one for the rest.
+    The count and the sum of those roots are the contour integrals (1/2 pi i) of p'/p and
+    u p'/p over |u| = CLUSTER, by the trapezoidal rule on the Chebyshev series (no root
+    finding). Where a root lies so near the circle that the rule cannot tell whether it is
+    inside (a count off an integer), the roots come from ``np.roots`` (the eigenvalues of
+    the companion matrix), as for a D that vanishes identically.
     """
-    monomial = (_chebyshev_to_taylor() @ (_interpolation() @ det_values.T)).T  # (E, NODES), ascending powers
-    full = (monomial[:, -1] != 0) & (monomial[:, 0] != 0)
-    roots: list[np.ndarray] = [np.zeros(0)] * len(monomial)
-    if full.any():
-        descending = monomial[full, ::-1]
-        companion = np.zeros((len(descending), NODES - 1, NODES - 1))
-        companion[:, np.arange(1, NODES - 1), np.arange(NODES - 2)] = 1.0
-        companion[:, 0, :] = -descending[:, 1:] / descending[:, :1]
-        for e, r in zip(np.nonzero(full)[0], np.linalg.eigvals(companion)):
-            roots[e] = r
-    for e in np.nonzero(~full)[0]:
-        nonzero = np.nonzero(monomial[e])[0]
-        roots[e] = np.roots(monomial[e, : nonzero[-1] + 1][::-1]) if nonzero.size else np.zeros(0)
-    centres = np.zeros(len(monomial))
-    for row, found in enumerate(roots):
-        near = found[np.abs(found) < CLUSTER]
-        centres[row] = float(np.mean(near.real)) if near.size else 0.0
+    u, values, slopes = _contour()
+    cheb = _interpolation() @ det_values.T  # (NODES, E)
+    p, dp = values @ cheb, slopes @ cheb  # (CONTOUR, E)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weight = u[:, None] * dp / p  # u p'/p
+        count = np.mean(weight, axis=0)
+        total = np.mean(u[:, None] * weight, axis=0)
+        centres = np.where(np.rint(count.real) > 0, total.real / np.rint(count.real), 0.0)
+    exact = (
+        np.all(np.isfinite(weight), axis=0)
+        & (np.abs(count - np.rint(count.real)) <= COUNT_TOL)
+        & (np.abs(total.imag) <= COUNT_TOL * CLUSTER)
+    )
+    for e in np.nonzero(~exact)[0]:
+        centres[e] = _centre_by_roots(det_values[e])
     return centres
+
+
+def _centre_by_roots(det_values: np.ndarray) -> float:
+    """:func:`_cluster_centres` of one D (NODES,) from all the roots of its interpolant."""
+    monomial = _chebyshev_to_taylor() @ (_interpolation() @ det_values)  # ascending powers
+    nonzero = np.nonzero(monomial)[0]
+    roots = np.roots(monomial[: nonzero[-1] + 1][::-1]) if nonzero.size else np.zeros(0)
+    near = roots[np.abs(roots) < CLUSTER]
+    return float(np.mean(near.real)) if near.size else 0.0
 
 
 def _radius(offsets: np.ndarray) -> np.ndarray:
@@ -290,9 +341,10 @@ def _limits_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarra
     """Orders and C about t* = ``centre`` [s] (B,) from one radius's samples each: offsets (B, NODES),
     det (B, NODES), numerator (B, NODES, n)."""
     radius = _radius(offsets)
-    d_exp = _expand(det[:, :, None], centre / radius)
+    transform = _taylor_transform(centre / radius)
+    d_exp = _expand(det[:, :, None], transform)
     d = _orders(d_exp)[:, 0]
-    n_exp = _expand(numerator, centre / radius)
+    n_exp = _expand(numerator, transform)
     rows = np.arange(len(d))
     d_at = np.maximum(d, 1)
     # The centre is known to about floor_(d-1) / (d a_d): a numerator's zero closer than that
@@ -335,13 +387,19 @@ def singular_limits(
     d_theta_f : ndarray, shape (E, len(RADII) * NODES, n)
         The diagonal of D_theta f.
     """
+    terms = expansion_terms(*(np.asarray(a, dtype=float) for a in (d_x_f, rhs, d_theta_f)))
+    return limits_from_terms(t_events, offsets, *terms)
+
+
+def limits_from_terms(t_events: np.ndarray, offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray) -> list[SingularLimit]:
+    """:func:`singular_limits` from D (E, len(RADII) * NODES) and N (E, len(RADII) * NODES, n)
+    at the expansion states (:func:`expansion_terms`)."""
     t_events, offsets = np.asarray(t_events, dtype=float), np.asarray(offsets, dtype=float)
-    d_x_f, rhs, d_theta_f = (np.asarray(a, dtype=float) for a in (d_x_f, rhs, d_theta_f))
     events, radii = len(t_events), len(RADII)
     if events == 0:
         return []
-    det = np.linalg.det(d_x_f).reshape(events, radii, NODES)
-    numerator = (d_theta_f * _cramer_numerator(d_x_f, rhs)).reshape(events, radii, NODES, -1)
+    det = np.asarray(det, dtype=float).reshape(events, radii, NODES)
+    numerator = np.asarray(numerator, dtype=float).reshape(events, radii, NODES, -1)
     widest = _radius(offsets[:, 0])
     # t* - t_event [s], from the widest radius
     centre = _cluster_centres(det[:, 0]) * widest
@@ -410,6 +468,8 @@ __all__ = [
     "TorqueVerdict",
     "expansion_offsets",
     "expansion_states",
+    "expansion_terms",
+    "limits_from_terms",
     "singular_limit",
     "singular_limits",
     "time_radius",

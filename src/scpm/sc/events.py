@@ -304,19 +304,16 @@ def _classify(described: dict[str, np.ndarray], sources: list[EventSource], opti
     zero = np.abs(nu) <= options.zero_tol
     dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | dk
     ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | ik
-    kinds = []
-    for i in range(len(sources)):
-        if np.all(zero[i]):
-            kinds.append(EventKind.STATIONARY_POINT)
-        elif ik_singular[i] and dk_singular[i]:
-            kinds.append(EventKind.IK_DK_SIMULTANEOUS)
-        elif ik_singular[i]:
-            kinds.append(EventKind.TRIVIAL_SELF_MOTION)
-        elif np.all(zero[i, 1:]):
-            kinds.append(EventKind.DUAL_SELF_MOTION)
-        else:
-            kinds.append(EventKind.DK_MASKED)
-    return kinds
+    choices = [
+        (np.all(zero, axis=1), EventKind.STATIONARY_POINT),
+        (ik_singular & dk_singular, EventKind.IK_DK_SIMULTANEOUS),
+        (ik_singular, EventKind.TRIVIAL_SELF_MOTION),
+        (np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION),
+    ]
+    order = list(EventKind)
+    # the first condition that holds decides, as an if-elif chain would
+    index = np.select([c for c, _ in choices], [order.index(k) for _, k in choices], order.index(EventKind.DK_MASKED))
+    return [order[i] for i in index]
 
 
 def locate_events(

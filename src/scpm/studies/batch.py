@@ -16,8 +16,8 @@ compiled program over the stacked pytrees of the runs:
    dense output of many runs (the same compiled root finder, ``scpm.sc.dense.locate_one``,
    mapped over candidates by ``scpm.sc.roots.over_queries``, each with its run's model
    and a window of its samples);
-3. torque verdicts by :func:`scpm.dynamics.singular_limit.singular_limits`, as
-   ``torque_verdicts`` gives them (the expansion states in one compiled, vmapped call).
+3. torque verdicts by :func:`scpm.dynamics.singular_limit.limits_from_terms`, as
+   ``torque_verdicts`` gives them (the expansion states and their D and N in one compiled call).
 
 So event counts, kinds and verdicts follow the single-run rules exactly (the tests
 check them run by run). Batches of located candidates are padded to powers of two so a
@@ -37,7 +37,8 @@ from scpm._arrays import in_chunks
 from scpm._batching import default_batching, over_batch
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
-from scpm.dynamics.singular_limit import expansion_states, singular_limits
+from scpm.dynamics.singular_limit import expansion_states, expansion_terms, limits_from_terms
+from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
 from scpm.sc.integrator import Status, integrate_fixed
@@ -69,6 +70,35 @@ def _cond(mech, path, q):
     sigma_max = jnp.sqrt(descending[0])
     sigma_min = jnp.abs(determinant(d_x_f)) / jnp.maximum(jnp.prod(jnp.sqrt(descending[:-1])), tiny)
     return sigma_max / jnp.maximum(sigma_min, sigma_max * jnp.finfo(q.dtype).eps ** 2 + tiny)
+
+
+def _per_sample(mech, path, law, params, qs):
+    """Event measures (N, 3), closure residual, cond(D_x f) and, with ``params``, max |tau_i|
+    (N,) at the samples qs (N, n+1) of one run.
+
+    One sample per iteration of a natively compiled loop, as the torque loop of
+    :func:`scpm.dynamics.analysis.inverse_dynamics_batch` does and for its reasons: the
+    measures, cond and torques read the same joint angles' (cos, sin) pairs (``trig_once``)
+    and the same Jacobians, evaluated once per sample; vmapped over the samples, each would
+    stream (N,)-sized arrays through memory between small kernels.
+    """
+
+    def sample(mech, q):
+        out = {
+            "measures": event_measures(mech, path, q),
+            "residual": jnp.max(jnp.abs(closure(mech, path, q))),
+            "cond": _cond(mech, path, q),
+        }
+        if params is not None:
+            out["peak_tau"] = jnp.max(jnp.abs(inverse_dynamics(mech, params, path, law, q)["tau"]))
+        return out
+
+    def body(carried, q):
+        carried = jax.lax.optimization_barrier(carried)  # keeps the mechanism's reads in the loop
+        return carried, sample(carried, q)
+
+    with trig_once():
+        return jax.lax.scan(body, mech, qs)[1]
 
 
 @cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "batching"))
@@ -107,21 +137,18 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
             stop_at_stationary=stop_at_stationary,
         )
         valid = jnp.arange(n_steps + 1) < n_valid
-        measures = jax.vmap(partial(event_measures, mech, path))(qs)
-        residual = jax.vmap(lambda q: jnp.max(jnp.abs(closure(mech, path, q))))(qs)
-        cond = jax.vmap(partial(_cond, mech, path))(qs)
+        per = _per_sample(mech, path, law, params, qs)
         out = {
             "q": qs,
-            "measures": measures,
+            "measures": per["measures"],
             "n_valid": n_valid,
             "status": status,
-            "max_residual": jnp.max(jnp.where(valid, residual, -jnp.inf)),
-            "min_cond": jnp.min(jnp.where(valid, cond, jnp.inf)),
-            "max_cond": jnp.max(jnp.where(valid, cond, -jnp.inf)),
+            "max_residual": jnp.max(jnp.where(valid, per["residual"], -jnp.inf)),
+            "min_cond": jnp.min(jnp.where(valid, per["cond"], jnp.inf)),
+            "max_cond": jnp.max(jnp.where(valid, per["cond"], -jnp.inf)),
         }
         if params is not None:
-            tau = jax.vmap(lambda q: inverse_dynamics(mech, params, path, law, q)["tau"])(qs)
-            peak = jnp.where(valid, jnp.max(jnp.abs(tau), axis=1), -jnp.inf)
+            peak = jnp.where(valid, per["peak_tau"], -jnp.inf)
             out["peak_tau"] = jnp.max(peak)
             out["t_peak_tau"] = jnp.argmax(peak) * step
         return out
@@ -157,9 +184,10 @@ def _locate_many(
     )
 
 
-BLOCK = 128
+BLOCK = 1024
 """Located candidates and verdict states per compiled call: one shape, so each program
-compiles once per structure (its compilation costs seconds; the calls are cheap)."""
+compiles once per structure (its compilation costs seconds), and few calls per chunk (each
+costs its Python set-up); a call's padding rows are skipped, not computed."""
 
 
 class _Dense:
@@ -226,7 +254,7 @@ class _Dense:
 
 
 def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None):
-    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``singular_limits``.
+    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``limits_from_terms``.
 
     Returns
     -------
@@ -249,31 +277,49 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
     return out
 
 
-@cached_jit
-def _expansion_terms(mech, params, path, law, q):
-    """Per DK event (vmapped over the events' models): the expansion offsets of
-    :func:`scpm.dynamics.singular_limit.expansion_states` and (20)'s terms at its states."""
+@cached_jit(static_argnames=("batching",))
+def _expansion_terms(mech, params, path, law, q, row, *, batching):
+    """Per DK event (over the events' models): the expansion offsets (len(RADII), NODES) of
+    :func:`scpm.dynamics.singular_limit.expansion_states`, and D and N of
+    :func:`scpm.dynamics.singular_limit.expansion_terms` at its states.
 
-    def one(mech, params, path, law, q):
-        offsets, states = expansion_states(mech, path, law, q)
-        d = jax.vmap(lambda u: inverse_dynamics(mech, params, path, law, u))(states)
-        return offsets, d["d_x_f"], d["rhs"], d["d_theta_f"]
+    The states' dynamics run one per iteration of a native loop, as in :func:`_per_sample`.
+    ``row`` numbers the events as :func:`scpm.sc.roots.over_queries` reads it (padding skipped).
+    """
 
-    return jax.vmap(one)(mech, params, path, law, q)
+    def one(event, skip):
+        mech, params, path, law, q = event
+
+        def terms():
+            offsets, states = expansion_states(mech, path, law, q)
+
+            def body(carried, u):
+                carried = jax.lax.optimization_barrier(carried)
+                d = inverse_dynamics(carried, params, path, law, u)
+                return carried, expansion_terms(d["d_x_f"], d["rhs"], d["d_theta_f"], jnp)
+
+            with trig_once():
+                det, numerator = jax.lax.scan(body, mech, states)[1]
+            return offsets, det, numerator
+
+        blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(terms))
+        return jax.lax.cond(skip, lambda: blank, terms)
+
+    return over_queries(one, (mech, params, path, law, q), row, batching)
 
 
 def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
-    """Torque verdicts of the DK events, by the single run's rule (``singular_limits``, for all at once)."""
+    """Torque verdicts of the DK events, by the single run's rule (``limits_from_terms``, for all at once)."""
     dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
     if not dk.size:
         return {}
 
-    def terms(idx):
+    def terms(idx, row):
         runs = found.runs[idx]
         mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], dense.models)
         p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
-        return _expansion_terms(mech, p, path, law, found.described["q"][idx])
+        return _expansion_terms(mech, p, path, law, found.described["q"][idx], row, batching=dense.batching)
 
-    offsets, d_x_f, rhs, d_theta_f = in_chunks(terms, dk, sizes=(BLOCK,))
-    limits = singular_limits(found.t[dk], offsets, d_x_f, rhs, d_theta_f)
+    offsets, det, numerator = in_chunks(terms, dk, np.arange(dk.size), sizes=(BLOCK,))
+    limits = limits_from_terms(found.t[dk], offsets, det, numerator)
     return {int(i): limit.to_dict() for i, limit in zip(dk, limits)}
