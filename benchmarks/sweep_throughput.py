@@ -11,7 +11,8 @@ chunks of ``--chunk`` runs; timed after compilation, per chunk:
   sample, reductions), ``scpm.studies.batch.simulate_chunk``;
 * events: candidate detection, location, classification and torque verdicts
   (``chunk_events``);
-* end to end: ``run_chunk`` (set-up of the runs from the sweep file included).
+* end to end: ``compute_chunks`` with ``--workers`` threads, as ``scpm sweep --workers``
+  runs them (set-up of the runs from the sweep file included).
 
 The last line is the ceiling of any sweep built from scpm's compiled kernels: two cores
 at one lane-step each per (RK4 step + one torque solve), both timed in the same run on
@@ -22,7 +23,7 @@ states per loop step does not lower that cost on XLA:CPU: 32 states per step too
 Usage::
 
     python benchmarks/sweep_throughput.py [--runs 10000] [--steps 1000] [--chunk 256] [--workers 2]
-        [--no-dynamics] [--batching map|vmap]
+        [--rounds 5] [--no-dynamics] [--batching map|vmap]
 
 ``--batching`` chooses how the compiled programs map over runs and queries
 (:mod:`scpm._batching`; by default ``map`` on a CPU, ``vmap`` on an accelerator), to time
@@ -37,7 +38,6 @@ import statistics
 import sys
 import tempfile
 import time
-from concurrent.futures import ThreadPoolExecutor
 
 sys.path.insert(0, os.path.dirname(__file__))
 
@@ -48,6 +48,7 @@ import scpm  # noqa: F401
 from sc_rk4_vs_c import CReference, setup
 from scpm.io.sweep_file import parse_sweep
 from scpm.pipeline.sweep import run_chunk
+from scpm.pipeline.sweep_schedule import compute_chunks
 
 TARGET = 0.5
 """End to end / ceiling, issue 18."""
@@ -64,7 +65,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--chunk", type=int, default=256)
-    ap.add_argument("--workers", type=int, default=2, help="chunks at once, in threads (XLA releases the GIL)")
+    ap.add_argument("--workers", type=int, default=2, help="chunks at once, in threads (compute_chunks)")
+    ap.add_argument("--rounds", type=int, default=5, help="end-to-end sweeps timed; the median is reported")
     ap.add_argument("--no-dynamics", action="store_true", help="no [dynamics]: no torques, the RK4-only ceiling")
     ap.add_argument("--batching", choices=("map", "vmap"), help="lax.map or vmap over runs (default: by backend)")
     args = ap.parse_args(argv)
@@ -104,14 +106,17 @@ def main(argv=None) -> int:
         f"{len(sweep.runs)} runs x {args.steps} steps, chunks of {args.chunk}, {args.workers} worker threads; "
         f"first chunk with compilation {time.perf_counter() - started:.1f} s"
     )
-    started = time.perf_counter()
-    with ThreadPoolExecutor(max_workers=args.workers) as pool:
-        rows = [r for chunk in pool.map(lambda i: run_chunk(sweep, i), range(sweep.n_chunks)) for r in chunk]
-    elapsed = time.perf_counter() - started
+    times = []
+    for _ in range(args.rounds):
+        started = time.perf_counter()
+        rows = [r for _, chunk in compute_chunks(sweep, range(sweep.n_chunks), workers=args.workers) for r in chunk]
+        times.append(time.perf_counter() - started)
+    elapsed = statistics.median(times)
     steps = sum(r["n_samples"] - 1 for r in rows if r["status"] != "error")
     rate = steps / elapsed
     print(
-        f"end to end (set-up, RK4, measures, torques at every sample, events, verdicts): {elapsed:.2f} s, "
+        f"end to end (set-up, RK4, measures, torques at every sample, events, verdicts): median of {len(times)} "
+        f"{elapsed:.2f} s (from {min(times):.2f} to {max(times):.2f}), "
         f"{rate:.3g} steps/s; {sum(r['status'] == 'error' for r in rows)} error rows, "
         f"{sum(r['n_events'] or 0 for r in rows if r['status'] != 'error')} events"
     )
@@ -138,7 +143,7 @@ def main(argv=None) -> int:
     sweep_module.simulate_chunk = timed("simulate", original_sim)
     sweep_module.chunk_events = timed("events", original_events)
     for _ in range(3):
-        run_chunk(sweep, 0)
+        list(compute_chunks(sweep, [0]))
     sweep_module.simulate_chunk, sweep_module.chunk_events = original_sim, original_events
     chunk_steps = args.chunk * args.steps
     sim, ev = statistics.median(stages["simulate"]), statistics.median(stages["events"])

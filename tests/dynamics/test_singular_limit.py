@@ -159,6 +159,10 @@ def test_a_batch_of_events_gives_each_events_own_verdict(rng):
         assert b.t_singular == pytest.approx(a.t_singular, rel=0, abs=1e-15 * max(abs(a.t_singular), 1.0))
     verdicts = {b.verdict for b in batch}
     assert verdicts == {TorqueVerdict.CONSISTENT, TorqueVerdict.INFEASIBLE, TorqueVerdict.UNDETERMINED}
+    # the sweeps' verdicts alone, from D and N: the same
+    offsets, d_x_f, rhs, d_theta_f = (np.stack([cases[i][k] for i in order]) for k in range(4))
+    codes = sl.verdicts_from_terms(offsets, *sl.expansion_terms(d_x_f, rhs, d_theta_f))
+    assert [sl.VERDICTS[c] for c in codes] == [b.verdict for b in batch]
     assert (
         sl.singular_limits(
             np.zeros(0), np.zeros((0, 2, sl.NODES)), np.zeros((0, 42, 2, 2)), np.zeros((0, 42, 2)), np.zeros((0, 42, 2))

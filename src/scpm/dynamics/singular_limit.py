@@ -147,18 +147,22 @@ def _chebyshev_to_taylor() -> np.ndarray:
     return np.stack([np.pad(c, (0, NODES - len(c))) for c in columns], axis=1)
 
 
+TAYLOR_ROWS = MAX_ORDER + 2
+"""Taylor coefficients computed: orders up to MAX_ORDER, and the next one (the slope that
+widens a numerator coefficient's floor by the centre's uncertainty)."""
+
+
 @functools.cache
-def _binomials() -> np.ndarray:
-    return np.array([[math.comb(j, k) for j in range(NODES)] for k in range(NODES)], dtype=float)
-
-
-def _taylor_shift(centre: np.ndarray) -> np.ndarray:
-    """S with coefficients of p(u + centre) = S @ coefficients of p(u), shape (..., NODES, NODES)
-    for centres of shape (...)."""
-    powers = np.arange(NODES)[None, :] - np.arange(NODES)[:, None]  # j - k
-    # centre^0 .. centre^(NODES-1) once per centre, then placed at (k, j) by j - k
-    each = np.asarray(centre, dtype=float)[..., None] ** np.arange(NODES)
-    return _binomials() * np.where(powers >= 0, each[..., np.maximum(powers, 0)], 0.0)
+def _taylor_weights() -> np.ndarray:
+    """W (NODES, TAYLOR_ROWS * NODES) with the transform of :func:`_taylor_transform` =
+    [centre^0 .. centre^(NODES-1)] @ W: Taylor coefficient k about c of p(u) = sum_i a_i u^i is
+    sum_m C(m + k, k) c^m a_(m+k), and a = C @ the Chebyshev coefficients."""
+    to_taylor = _chebyshev_to_taylor()
+    weights = np.zeros((NODES, TAYLOR_ROWS, NODES))
+    for m in range(NODES):
+        for k in range(min(TAYLOR_ROWS, NODES - m)):
+            weights[m, k] = math.comb(m + k, k) * to_taylor[m + k]
+    return weights.reshape(NODES, -1)
 
 
 def time_radius(rates, phi, angular: np.ndarray, xp=jnp):
@@ -229,15 +233,16 @@ def expansion_terms(d_x_f, rhs, d_theta_f, xp=np):
 class _Expansion:
     """Taylor coefficients in u = (t - t_centre) / radius and their round-off floors."""
 
-    coefficients: np.ndarray  # (B, NODES, m)
-    floors: np.ndarray  # (B, NODES, m)
+    coefficients: np.ndarray  # (B, TAYLOR_ROWS, m)
+    floors: np.ndarray  # (B, TAYLOR_ROWS, m)
 
 
 def _taylor_transform(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The map from Chebyshev coefficients to Taylor coefficients about ``centre`` (B,), shape
-    (B, NODES, NODES), and the norms of its rows (B, NODES) (they scale a coefficient's floor)."""
-    shift = _taylor_shift(centre)
-    transform = (shift.reshape(-1, NODES) @ _chebyshev_to_taylor()).reshape(shift.shape)
+    """The map from Chebyshev coefficients to the first TAYLOR_ROWS Taylor coefficients about
+    ``centre`` (B,), shape (B, TAYLOR_ROWS, NODES), and the norms of its rows (B, TAYLOR_ROWS)
+    (they scale a coefficient's floor)."""
+    powers = np.asarray(centre, dtype=float)[:, None] ** np.arange(NODES)
+    transform = (powers @ _taylor_weights()).reshape(-1, TAYLOR_ROWS, NODES)
     return transform, np.sqrt(np.einsum("bij,bij->bi", transform, transform))
 
 
@@ -249,10 +254,10 @@ def _expand(values: np.ndarray, transform: tuple[np.ndarray, np.ndarray]) -> _Ex
     of the tail plateau (median of the last third), at least eps times the values.
     """
     matrix, row_norms = transform
-    cheb = np.einsum("ij,bjm->bim", _interpolation(), values)  # (B, NODES, m)
+    cheb = _interpolation() @ values  # (B, NODES, m)
     tail = np.median(np.abs(cheb[:, -(NODES // 3) :]), axis=1)
     noise = np.maximum(tail, np.finfo(float).eps * np.max(np.abs(values), axis=1)) + np.finfo(float).tiny
-    return _Expansion(np.einsum("bij,bjm->bim", matrix, cheb), row_norms[:, :, None] * noise[:, None, :])
+    return _Expansion(matrix @ cheb, row_norms[:, :, None] * noise[:, None, :])
 
 
 def _orders(expansion: _Expansion) -> np.ndarray:
@@ -352,7 +357,7 @@ def _limits_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarra
     with np.errstate(divide="ignore", invalid="ignore"):
         uncertainty = d_exp.floors[rows, d_at - 1, 0] / (d_at * np.abs(d_exp.coefficients[rows, d_at, 0]))
     uncertainty = np.where(d > 0, uncertainty, 0.0)
-    slope = np.arange(1, NODES)[None, :, None] * np.abs(n_exp.coefficients[:, 1:])
+    slope = np.arange(1, TAYLOR_ROWS)[None, :, None] * np.abs(n_exp.coefficients[:, 1:])
     floors = n_exp.floors.copy()
     floors[:, :-1] = np.where(
         (d > 0)[:, None, None], np.maximum(floors[:, :-1], slope * uncertainty[:, None, None]), floors[:, :-1]
@@ -360,7 +365,7 @@ def _limits_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarra
     orders = _orders(_Expansion(n_exp.coefficients, floors))  # (B, n)
     p = np.min(np.where(orders >= 0, orders, NODES), axis=1)
     bounded = (p == NODES) | (p >= d)
-    p_at = np.minimum(p, NODES - 1)
+    p_at = np.minimum(p, TAYLOR_ROWS - 1)  # a bounded one's C is not used
     leading = np.max(np.where(orders == p[:, None], np.abs(n_exp.coefficients[rows, p_at]), 0.0), axis=1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         coefficient = leading / np.abs(d_exp.coefficients[rows, np.maximum(d, 0), 0]) * radius ** (d - p)  # u -> seconds
@@ -394,17 +399,54 @@ def singular_limits(
 def limits_from_terms(t_events: np.ndarray, offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray) -> list[SingularLimit]:
     """:func:`singular_limits` from D (E, len(RADII) * NODES) and N (E, len(RADII) * NODES, n)
     at the expansion states (:func:`expansion_terms`)."""
-    t_events, offsets = np.asarray(t_events, dtype=float), np.asarray(offsets, dtype=float)
-    events, radii = len(t_events), len(RADII)
-    if events == 0:
+    t_events = np.asarray(t_events, dtype=float)
+    if len(t_events) == 0:
         return []
+    centre, limits = _centres_and_limits(offsets, det, numerator)
+    codes = _verdict_codes(limits)
+    return [
+        _verdict(VERDICTS[codes[e]], float(t_events[e]), float(centre[e]), [_at(limit, e) for limit in limits])
+        for e in range(len(t_events))
+    ]
+
+
+def verdicts_from_terms(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray) -> np.ndarray:
+    """The verdicts alone of :func:`limits_from_terms`, as indices into :data:`VERDICTS`, shape (E,)."""
+    if len(offsets) == 0:
+        return np.zeros(0, int)
+    return _verdict_codes(_centres_and_limits(offsets, det, numerator)[1])
+
+
+def _centres_and_limits(offsets, det, numerator) -> tuple[np.ndarray, list[_Limits]]:
+    """t* - t_event [s] (E,) and the orders and C of each radius (widest first)."""
+    offsets = np.asarray(offsets, dtype=float)
+    events, radii = len(offsets), len(RADII)
     det = np.asarray(det, dtype=float).reshape(events, radii, NODES)
     numerator = np.asarray(numerator, dtype=float).reshape(events, radii, NODES, -1)
-    widest = _radius(offsets[:, 0])
-    # t* - t_event [s], from the widest radius
-    centre = _cluster_centres(det[:, 0]) * widest
-    limits = [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre) for j in range(radii)]
-    return [_verdict(float(t_events[e]), float(centre[e]), [_at(limit, e) for limit in limits]) for e in range(events)]
+    centre = _cluster_centres(det[:, 0]) * _radius(offsets[:, 0])  # from the widest radius
+    return centre, [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre) for j in range(radii)]
+
+
+VERDICTS = tuple(TorqueVerdict)
+"""The verdicts in the order of their indices (:func:`verdicts_from_terms`)."""
+
+
+def _verdict_codes(limits: list[_Limits]) -> np.ndarray:
+    """Each event's verdict (index into VERDICTS), from each radius's orders, the widest first:
+    undetermined where the widest resolves no det order or another radius's (det order,
+    numerator order) differs; consistent where N vanishes to at least the det order;
+    infeasible otherwise."""
+    first = limits[0]
+    agree = np.ones(len(first.det_order), bool)
+    for other in limits[1:]:
+        same = (other.det_order == first.det_order) & (other.numerator_order == first.numerator_order)
+        agree &= (other.det_order >= 0) & same
+    index = {verdict: i for i, verdict in enumerate(VERDICTS)}
+    return np.select(
+        [(first.det_order < 0) | ~agree, first.numerator_order < 0],
+        [index[TorqueVerdict.UNDETERMINED], index[TorqueVerdict.CONSISTENT]],
+        index[TorqueVerdict.INFEASIBLE],
+    )
 
 
 VANISHES = f"det D_x f vanishes to an order above {MAX_ORDER} (or identically) along the flow"
@@ -418,18 +460,21 @@ def _at(limits: _Limits, e: int) -> tuple[int, int | None, float] | str:
     return d, (p if p >= 0 else None), float(limits.coefficient[e])
 
 
-def _verdict(t_event: float, centre: float, results: list[tuple[int, int | None, float] | str]) -> SingularLimit:
-    """The verdict from each radius's (det order, numerator order, C) or reason, the widest radius first."""
+def _verdict(
+    verdict: TorqueVerdict, t_event: float, centre: float, results: list[tuple[int, int | None, float] | str]
+) -> SingularLimit:
+    """The limit of the ``verdict`` (:func:`_verdict_codes`) from each radius's (det order,
+    numerator order, C) or reason, the widest radius first."""
     first = results[0]
     if isinstance(first, str):
         return SingularLimit(TorqueVerdict.UNDETERMINED, MAX_ORDER + 1, None, 0, 0.0, t_event, first)
     d, p, coefficient = first
-    if any(isinstance(r, str) or r[:2] != (d, p) for r in results[1:]):
+    if verdict is TorqueVerdict.UNDETERMINED:
         seen = "; ".join(r if isinstance(r, str) else f"det order {r[0]}, numerator order {r[1]}" for r in results)
-        return SingularLimit(TorqueVerdict.UNDETERMINED, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
-    if p is None:
-        return SingularLimit(TorqueVerdict.CONSISTENT, d, None, 0, 0.0, t_event + centre)
-    return SingularLimit(TorqueVerdict.INFEASIBLE, d, p, d - p, coefficient, t_event + centre)
+        return SingularLimit(verdict, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
+    if verdict is TorqueVerdict.CONSISTENT:
+        return SingularLimit(verdict, d, None, 0, 0.0, t_event + centre)
+    return SingularLimit(verdict, d, p, d - p, coefficient, t_event + centre)
 
 
 def singular_limit(
@@ -466,6 +511,7 @@ __all__ = [
     "RADIUS",
     "SingularLimit",
     "TorqueVerdict",
+    "VERDICTS",
     "expansion_offsets",
     "expansion_states",
     "expansion_terms",
@@ -473,4 +519,5 @@ __all__ = [
     "singular_limit",
     "singular_limits",
     "time_radius",
+    "verdicts_from_terms",
 ]

@@ -37,11 +37,22 @@ def compute_chunks(
     """
     if scheduler:
         yield from _on_cluster(sweep, chunks, scheduler)
-    elif workers > 1:
-        yield from _in_threads(sweep, chunks, workers)
-    else:
-        for index in chunks:
-            yield index, run_chunk(sweep, index)
+        return
+    with _one_blas_thread():
+        if workers > 1:
+            yield from _in_threads(sweep, chunks, workers)
+        else:
+            for index in chunks:
+                yield index, run_chunk(sweep, index)
+
+
+def _one_blas_thread():
+    """NumPy's BLAS on one thread while this process computes chunks: a chunk's verdicts make
+    BLAS calls large enough for OpenBLAS to start its own threads, which then spin between
+    calls on the cores the chunks' threads (and XLA) need."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _in_threads(sweep: SweepPlan, chunks: Iterable[int], workers: int) -> Iterator[tuple[int, list[dict]]]:

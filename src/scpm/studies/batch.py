@@ -16,7 +16,7 @@ compiled program over the stacked pytrees of the runs:
    dense output of many runs (the same compiled root finder, ``scpm.sc.dense.locate_one``,
    mapped over candidates by ``scpm.sc.roots.over_queries``, each with its run's model
    and a window of its samples);
-3. torque verdicts by :func:`scpm.dynamics.singular_limit.limits_from_terms`, as
+3. torque verdicts by :func:`scpm.dynamics.singular_limit.verdicts_from_terms`, as
    ``torque_verdicts`` gives them (the expansion states and their D and N in one compiled call).
 
 So event counts, kinds and verdicts follow the single-run rules exactly (the tests
@@ -37,7 +37,7 @@ from scpm._arrays import in_chunks
 from scpm._batching import default_batching, over_batch
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
-from scpm.dynamics.singular_limit import expansion_states, expansion_terms, limits_from_terms
+from scpm.dynamics.singular_limit import VERDICTS, expansion_states, expansion_terms, verdicts_from_terms
 from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
@@ -253,28 +253,51 @@ class _Dense:
         return found, passes
 
 
-def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None):
-    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` + ``limits_from_terms``.
+@dataclasses.dataclass(frozen=True)
+class ChunkEvents:
+    """The events of every run of a simulated chunk, flat, in time order within each run.
 
-    Returns
-    -------
-    list of list of dict
-        Per run, its events in time order: ``t``, ``kind``, ``source``, ``contact`` (strings),
-        and for DK events the fields of :class:`scpm.dynamics.singular_limit.SingularLimit`.
+    Attributes
+    ----------
+    located : LocatedEvents
+        Runs, times, kinds, sources and contacts, and the dense output at each event.
+    verdicts : ndarray of int, shape (M,)
+        Each event's torque verdict as an index into
+        :data:`scpm.dynamics.singular_limit.VERDICTS`; -1 where it has none (not a DK
+        event, or no dynamics).
     """
+
+    located: LocatedEvents
+    verdicts: np.ndarray
+
+    def kind_counts(self, n_runs: int) -> np.ndarray:
+        """Events of each kind per run, shape (n_runs, len(KINDS)), columns in :data:`KINDS` order."""
+        kinds = np.array([KINDS.index(kind.value) for kind in self.located.kind], dtype=int)
+        return _counts(self.located.runs, kinds, n_runs, len(KINDS))
+
+    def verdict_counts(self, n_runs: int) -> np.ndarray:
+        """Events of each torque verdict per run, shape (n_runs, len(VERDICTS))."""
+        has = self.verdicts >= 0
+        return _counts(self.located.runs[has], self.verdicts[has], n_runs, len(VERDICTS))
+
+
+def _counts(runs: np.ndarray, codes: np.ndarray, n_runs: int, n_codes: int) -> np.ndarray:
+    return np.bincount(runs * n_codes + codes, minlength=n_runs * n_codes).reshape(n_runs, n_codes)
+
+
+def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None) -> ChunkEvents:
+    """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` and
+    ``verdicts_from_terms`` (the single run's rules, for all runs at once)."""
     dense = _Dense(
         models, q, n_valid, step, structure.correction_iterations, structure.event_options.time_tol, structure.batching
     )
     t = np.arange(measures.shape[1])[None, :] * step[:, None]
     found = locate_events(dense, t, measures[:, :, :2], n_valid, status == Status.STATIONARY_POINT, structure.event_options)
-    verdicts = _verdicts(dense, params, found) if params is not None else {}
-    out: list[list[dict]] = [[] for _ in range(q.shape[0])]
-    for i, r in enumerate(found.runs):
-        event = {"t": float(found.t[i]), "kind": found.kind[i].value, "source": found.source[i].value}
-        event["contact"] = found.contact[i].value
-        event.update(verdicts.get(i, {}))
-        out[r].append(event)
-    return out
+    verdicts = np.full(len(found.runs), -1)
+    if params is not None:
+        dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
+        verdicts[dk] = _verdicts(dense, params, found, dk)
+    return ChunkEvents(found, verdicts)
 
 
 @cached_jit(static_argnames=("batching",))
@@ -308,11 +331,10 @@ def _expansion_terms(mech, params, path, law, q, row, *, batching):
     return over_queries(one, (mech, params, path, law, q), row, batching)
 
 
-def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
-    """Torque verdicts of the DK events, by the single run's rule (``limits_from_terms``, for all at once)."""
-    dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
+def _verdicts(dense: _Dense, params, found: LocatedEvents, dk: np.ndarray) -> np.ndarray:
+    """Torque verdicts (indices into VERDICTS) of the DK events ``dk`` (indices into ``found``)."""
     if not dk.size:
-        return {}
+        return np.zeros(0, int)
 
     def terms(idx, row):
         runs = found.runs[idx]
@@ -320,6 +342,4 @@ def _verdicts(dense: _Dense, params, found: LocatedEvents) -> dict[int, dict]:
         p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
         return _expansion_terms(mech, p, path, law, found.described["q"][idx], row, batching=dense.batching)
 
-    offsets, det, numerator = in_chunks(terms, dk, np.arange(dk.size), sizes=(BLOCK,))
-    limits = limits_from_terms(found.t[dk], offsets, det, numerator)
-    return {int(i): limit.to_dict() for i, limit in zip(dk, limits)}
+    return verdicts_from_terms(*in_chunks(terms, dk, np.arange(dk.size), sizes=(BLOCK,)))

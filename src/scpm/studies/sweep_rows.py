@@ -18,6 +18,7 @@ import numpy as np
 
 from scpm._arrays import device_array
 from scpm._cache import cached_jit
+from scpm.dynamics.singular_limit import VERDICTS
 from scpm.mechanisms import Mechanism
 from scpm.mechanisms.inertia import DynamicParameters
 from scpm.paths import Path
@@ -153,8 +154,9 @@ def summary_rows(runs: list[SweepRun], q0: np.ndarray, run_ids: list[int], *, si
     structure = runs[0].structure
     models, dynamics, step, out = _simulate_padded(runs, q0, structure, size)
     events = chunk_events(models, out["q"], out["measures"], out["n_valid"], out["status"], step, structure, dynamics)
+    kinds, verdicts = events.kind_counts(len(runs)), events.verdict_counts(len(runs))
     return [
-        _summary_row(run, out, i, events[i], step[i], structure.with_dynamics, runs[i].mechanism.effort_units)
+        _summary_row(run, out, i, kinds[i], verdicts[i], step[i], structure.with_dynamics, runs[i].mechanism.effort_units)
         for i, run in enumerate(run_ids)
     ]
 
@@ -185,9 +187,17 @@ def _simulate_padded(runs: list[SweepRun], q0: np.ndarray, structure: Structure,
 
 
 def _summary_row(
-    run: int, out: dict, i: int, events: list[dict], step: float, with_dynamics: bool, effort_units: tuple[str, ...]
+    run: int,
+    out: dict,
+    i: int,
+    kinds: np.ndarray,
+    verdicts: np.ndarray,
+    step: float,
+    with_dynamics: bool,
+    effort_units: tuple[str, ...],
 ) -> dict:
-    """Row of run ``i`` of the batch outputs ``out`` and its ``events`` (from :func:`chunk_events`)."""
+    """Row of run ``i`` of the batch outputs ``out``, with its events' counts per kind (in
+    ``KINDS`` order) and per torque verdict (in ``VERDICTS`` order)."""
     row = empty_row(run)
     status = Status(int(out["status"][i]))
     row.update(
@@ -200,16 +210,11 @@ def _summary_row(
     )
     if status == Status.NON_FINITE:
         row["error"] = "the state became non-finite; the summary covers the finite samples"
-    kinds = [e["kind"] for e in events]
-    for kind in KINDS:
-        row[f"n_{kind}"] = kinds.count(kind)
-    row["n_events"] = len(kinds)
+    row.update({f"n_{kind}": int(count) for kind, count in zip(KINDS, kinds)})
+    row["n_events"] = int(kinds.sum())
     if with_dynamics:
-        verdicts = [e.get("torque_verdict") for e in events]
+        row.update({f"n_{verdict.value}": int(count) for verdict, count in zip(VERDICTS, verdicts)})
         row.update(
-            n_torque_consistent=verdicts.count("torque_consistent"),
-            n_torque_infeasible=verdicts.count("torque_infeasible"),
-            n_torque_undetermined=verdicts.count("torque_undetermined"),
             peak_tau=float(out["peak_tau"][i]),
             t_peak_tau=float(out["t_peak_tau"][i]),
             peak_tau_unit=" or ".join(dict.fromkeys(effort_units)),
