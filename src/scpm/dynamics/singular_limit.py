@@ -472,7 +472,7 @@ def _verdict(
     if verdict is TorqueVerdict.UNDETERMINED:
         seen = "; ".join(r if isinstance(r, str) else f"det order {r[0]}, numerator order {r[1]}" for r in results)
         return SingularLimit(verdict, d, p, 0, 0.0, t_event + centre, f"the expansion radii disagree ({seen})")
-    if verdict is TorqueVerdict.CONSISTENT:
+    if p is None:  # consistent: N vanishes to at least the det order
         return SingularLimit(verdict, d, None, 0, 0.0, t_event + centre)
     return SingularLimit(verdict, d, p, d - p, coefficient, t_event + centre)
 
