@@ -19,7 +19,9 @@ from scpm.io.scenario import parse_scenario
 from scpm.io.sweep_file import load_sweep, parse_sweep
 from scpm.io.sweep_output import run_sweep
 from scpm.io.sweep_table import read_table
-from scpm.pipeline import ScenarioError, run_scenario
+from scpm.pipeline import ScenarioError, run_scenario, sweep_schedule
+from scpm.pipeline.sweep import run_chunk
+from scpm.pipeline.sweep_schedule import compute_chunks, run_chunks
 
 # One structure for every test (3 s at 0.01 s, chunks of 4): each compiled program is
 # built once, and kept in the persistent cache that the Dask workers and CLI share.
@@ -224,3 +226,47 @@ def test_resume_after_killing_the_client_computes_only_missing_chunks(reference,
     assert {i: (out / "chunks" / f"{i:05d}.json").stat().st_mtime_ns for i in done} == done
     assert read_table(out / "summary.csv") == read_table_text(csv_text, tmp_path)
     assert (out / "summary.png").exists()
+
+
+def test_pipelined_and_threaded_chunks_give_run_chunks_rows(reference):
+    """run_chunks (each chunk's simulation started before the previous chunk's events) and
+    compute_chunks in two threads give every chunk the rows of run_chunk alone, the first in
+    chunk order, the second each chunk once."""
+    sweep = reference[0]
+    alone = {i: run_chunk(sweep, i) for i in range(sweep.n_chunks)}
+    order = list(range(sweep.n_chunks))[::-1]  # not the natural order: the runner keeps the given one
+    pipelined = list(run_chunks(sweep, order))
+    assert [i for i, _ in pipelined] == order
+    assert all(rows == alone[i] for i, rows in pipelined)
+    threaded = list(compute_chunks(sweep, range(sweep.n_chunks), workers=2))
+    assert sorted(i for i, _ in threaded) == list(range(sweep.n_chunks))
+    assert all(rows == alone[i] for i, rows in threaded)
+
+
+def test_threaded_chunks_raise_a_workers_error_and_stop_taking_chunks(reference, monkeypatch):
+    """An error in a worker thread reaches the consumer as itself; the chunks not yet taken
+    are not computed, and closing the generator early returns at once."""
+    sweep = reference[0]
+    started = []
+
+    def failing(sweep, index):
+        started.append(index)
+        if index == 1:
+            raise RuntimeError("chunk 1 failed")
+
+        def finish():
+            time.sleep(0.02)  # a chunk takes time: 40 of them would take 0.8 s per thread
+            return [{"run": index}]
+
+        return finish
+
+    monkeypatch.setattr(sweep_schedule, "run_chunk_later", failing)
+    with pytest.raises(RuntimeError, match="chunk 1 failed"):
+        list(compute_chunks(sweep, range(40), workers=2))
+    time.sleep(0.2)  # the other thread, if still taking chunks, would go on
+    assert len(started) < 40
+    computed = compute_chunks(sweep, range(40), workers=2)
+    first = next(computed)
+    began = time.perf_counter()
+    computed.close()
+    assert first[0] in range(40) and time.perf_counter() - began < 1.0

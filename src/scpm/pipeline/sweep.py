@@ -17,7 +17,7 @@ from typing import Protocol
 import jax
 
 from scpm.pipeline.scenario import ScenarioError
-from scpm.studies.sweep_rows import SweepRun, error_row, start_states, summary_rows
+from scpm.studies.sweep_rows import SweepRun, error_row, start_states, summary_rows_later
 
 
 class VariedKey(Protocol):
@@ -58,6 +58,13 @@ def run_chunk(sweep: SweepPlan, index: int) -> list[dict]:
     alike. Each row holds the run's parameter columns (:func:`parameter_columns`), then
     :data:`scpm.studies.sweep_rows.COLUMNS`.
     """
+    return run_chunk_later(sweep, index)()
+
+
+def run_chunk_later(sweep: SweepPlan, index: int) -> Callable[[], list[dict]]:
+    """:func:`run_chunk` in two steps: this call sets up the chunk's runs and starts their
+    compiled simulations; calling the result computes the events and returns the rows
+    (:func:`scpm.studies.sweep_rows.summary_rows_later`)."""
     run_ids = list(sweep.chunk_runs(index))
     setup = sweep.run_setup()
     rows: dict[int, dict] = {}
@@ -70,20 +77,29 @@ def run_chunk(sweep: SweepPlan, index: int) -> list[dict]:
             continue
         layout = jax.tree_util.tree_structure((prepared.mechanism, prepared.path, prepared.law, prepared.dynamics))
         groups.setdefault((layout, prepared.structure), []).append((run, prepared))
-    for members in groups.values():
-        rows.update(_group_rows([run for run, _ in members], [p for _, p in members], size=sweep.chunk))
-    return [_with_parameters(rows[run], sweep.runs[run]) for run in run_ids]
+    started = [
+        _group_rows_later([run for run, _ in members], [p for _, p in members], rows, size=sweep.chunk)
+        for members in groups.values()
+    ]
+
+    def finish() -> list[dict]:
+        for group_rows in started:
+            rows.update({row["run"]: row for row in group_rows()})
+        return [_with_parameters(rows[run], sweep.runs[run]) for run in run_ids]
+
+    return finish
 
 
-def _group_rows(run_ids: list[int], runs: list[SweepRun], *, size: int) -> dict[int, dict]:
-    """Rows of runs of one compiled structure: start states, then one batch for those that start."""
+def _group_rows_later(run_ids: list[int], runs: list[SweepRun], rows: dict[int, dict], *, size: int) -> Callable[[], list[dict]]:
+    """Rows of runs of one compiled structure: the start states now (those that cannot start
+    go to ``rows`` as errors), the batch of those that start dispatched; the result gives
+    their rows."""
     q0, errors = start_states(runs)
-    rows = {run: error_row(run, f"start.{exc.argument}: {exc}") for run, exc in zip(run_ids, errors) if exc is not None}
+    rows.update({run: error_row(run, f"start.{exc.argument}: {exc}") for run, exc in zip(run_ids, errors) if exc is not None})
     good = [i for i, exc in enumerate(errors) if exc is None]
-    if good:
-        started = summary_rows([runs[i] for i in good], q0[good], [run_ids[i] for i in good], size=size)
-        rows.update({row["run"]: row for row in started})
-    return rows
+    if not good:
+        return list
+    return summary_rows_later([runs[i] for i in good], q0[good], [run_ids[i] for i in good], size=size)
 
 
 def parameter_columns(sweep: SweepPlan) -> list[str]:
@@ -107,4 +123,4 @@ def _with_parameters(row: dict, run: dict) -> dict:
     return out
 
 
-__all__ = ["SweepPlan", "parameter_columns", "run_chunk"]
+__all__ = ["SweepPlan", "parameter_columns", "run_chunk", "run_chunk_later"]

@@ -1,7 +1,9 @@
 """Where the chunks of a sweep are computed: in this thread, in threads, or on a Dask cluster.
 
 Every backend calls the same pure function :func:`scpm.pipeline.sweep.run_chunk`
-(sweep, chunk index), so the rows are identical whichever computes them. On a
+(sweep, chunk index), in this process in its two steps (``run_chunk_later``, so that one
+chunk's simulation overlaps another's events), so the rows are identical whichever
+computes them. On a
 ``dask.distributed`` cluster each chunk is one task; a worker lost mid-task is Dask's
 to reschedule (its tasks run again elsewhere). Dask is optional: ``pip install
 scpm[distributed]``.
@@ -9,13 +11,16 @@ scpm[distributed]``.
 
 from __future__ import annotations
 
+import collections
 import os
+import queue
+import threading
 from collections.abc import Generator, Iterable, Iterator
-from concurrent.futures import ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor
 
 from scpm import _cache
 from scpm.pipeline.scenario import ScenarioError
-from scpm.pipeline.sweep import SweepPlan, run_chunk
+from scpm.pipeline.sweep import SweepPlan, run_chunk, run_chunk_later
 
 
 def compute_chunks(
@@ -42,8 +47,31 @@ def compute_chunks(
         if workers > 1:
             yield from _in_threads(sweep, chunks, workers)
         else:
-            for index in chunks:
-                yield index, run_chunk(sweep, index)
+            yield from run_chunks(sweep, chunks)
+
+
+def run_chunks(sweep: SweepPlan, chunks: Iterable[int]) -> Iterator[tuple[int, list[dict]]]:
+    """Yield (chunk index, rows) of each of ``chunks`` in order, each chunk's simulation
+    started (in a helper thread) before the previous chunk's events are computed (in this
+    one): the compiled simulation of one overlaps the other's Python and compiled work. The
+    helper is needed, not only JAX's asynchronous dispatch: the XLA:CPU programs that one
+    thread dispatches run one after the other. The rows are those of
+    :func:`scpm.pipeline.sweep.run_chunk`.
+    """
+    upcoming = iter(chunks)
+    current = next(upcoming, None)
+    if current is None:
+        return
+    ahead = ThreadPoolExecutor(max_workers=1, thread_name_prefix="scpm-sweep-next")
+    try:
+        finish = run_chunk_later(sweep, current)
+        for index in upcoming:
+            following = ahead.submit(run_chunk_later, sweep, index)
+            yield current, finish()
+            current, finish = index, following.result()
+        yield current, finish()
+    finally:
+        ahead.shutdown(wait=False, cancel_futures=True)
 
 
 def _one_blas_thread():
@@ -57,29 +85,62 @@ def _one_blas_thread():
 
 def _in_threads(sweep: SweepPlan, chunks: Iterable[int], workers: int) -> Iterator[tuple[int, list[dict]]]:
     """Yield (chunk index, rows) as the chunks finish in ``workers`` threads (in the order
-    they finish). XLA runs with the GIL released: threads put both cores to work on two chunks.
+    they finish), each thread taking the next chunk not taken and computing its chunks as
+    :func:`run_chunks` does. XLA runs with the GIL released: the threads put both cores to
+    work, and each one's Python overlaps compiled work.
 
     Stopped early (an interrupt or an error where the rows are consumed, or the generator
-    closed), the chunks not yet started are cancelled and the call returns at once: the
-    ones in flight cannot be stopped in the middle of an XLA computation, and finish in
-    their threads with nobody to take their rows (a process that exits then waits for
-    them, unless it ends with ``os._exit`` as the interrupted console script does).
+    closed), the chunks not yet taken are dropped and the call returns at once: the ones in
+    flight (at most two a thread) cannot be stopped in the middle of an XLA computation, and
+    finish in their threads with nobody to take their rows (a process that exits then waits
+    for them, unless it ends with ``os._exit`` as the interrupted console script does).
     """
     from scpm._files import held_interrupts
 
-    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="scpm-sweep")
-    finished = False
+    todo = collections.deque(chunks)
+    done: queue.SimpleQueue = queue.SimpleQueue()
+    stop = threading.Event()
+
+    def taken() -> Iterator[int]:
+        while not stop.is_set():
+            try:
+                yield todo.popleft()
+            except IndexError:
+                return
+
+    def work() -> None:
+        try:
+            for item in run_chunks(sweep, taken()):
+                if stop.is_set():
+                    return
+                done.put(item)
+        except BaseException as exc:  # to the consumer, which raises it
+            done.put(exc)
+        finally:
+            done.put(None)
+
+    threads = [threading.Thread(target=work, name=f"scpm-sweep-{i}") for i in range(workers)]
+    for thread in threads:
+        thread.start()
+    running, finished = len(threads), False
     try:
-        futures = {pool.submit(run_chunk, sweep, i): i for i in chunks}
-        for future in as_completed(futures):
-            yield futures[future], future.result()
+        while running:
+            item = done.get()
+            if item is None:
+                running -= 1
+            elif isinstance(item, BaseException):
+                raise item
+            else:
+                yield item
         finished = True
     finally:
         if finished:
-            pool.shutdown()  # every chunk is done: the threads only end
+            for thread in threads:
+                thread.join()  # every chunk is done: the threads only end
         else:
             with held_interrupts():  # a second signal is the same interrupt: it must not leave the queue running
-                pool.shutdown(wait=False, cancel_futures=True)
+                stop.set()
+                todo.clear()
 
 
 def _task(sweep: SweepPlan, index: int, cache_folder: str | None) -> list[dict]:
@@ -107,4 +168,4 @@ def _on_cluster(sweep: SweepPlan, chunks: Iterable[int], address: str) -> Iterat
             yield futures[future], future.result()
 
 
-__all__ = ["compute_chunks"]
+__all__ = ["compute_chunks", "run_chunks"]

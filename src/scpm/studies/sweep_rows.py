@@ -11,6 +11,7 @@ and each is reduced to one row of :data:`COLUMNS`.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Any
 
 import jax
@@ -151,19 +152,33 @@ def summary_rows(runs: list[SweepRun], q0: np.ndarray, run_ids: list[int], *, si
     group of a sweep compiles to the same shapes. Returns one row of :data:`COLUMNS`
     per run, in order, its ``run`` taken from ``run_ids``.
     """
+    return summary_rows_later(runs, q0, run_ids, size=size)()
+
+
+def summary_rows_later(runs: list[SweepRun], q0: np.ndarray, run_ids: list[int], *, size: int) -> Callable[[], list[dict]]:
+    """:func:`summary_rows` in two steps: this call starts the batch's compiled simulation and
+    returns at once (JAX dispatches it asynchronously); calling the result waits for it, then
+    locates the events and computes the rows. The caller's Python work in between (another
+    chunk's events) overlaps the simulation."""
     structure = runs[0].structure
-    models, dynamics, step, out = _simulate_padded(runs, q0, structure, size)
-    events = chunk_events(models, out["q"], out["measures"], out["n_valid"], out["status"], step, structure, dynamics)
-    kinds, verdicts = events.kind_counts(len(runs)), events.verdict_counts(len(runs))
-    return [
-        _summary_row(run, out, i, kinds[i], verdicts[i], step[i], structure.with_dynamics, runs[i].mechanism.effort_units)
-        for i, run in enumerate(run_ids)
-    ]
+    models, dynamics, step, pending = _simulate_padded(runs, q0, structure, size)
+
+    def rows() -> list[dict]:
+        out = {k: np.asarray(v)[: len(runs)] for k, v in pending.items()}
+        events = chunk_events(models, out["q"], out["measures"], out["n_valid"], out["status"], step, structure, dynamics)
+        kinds, verdicts = events.kind_counts(len(runs)), events.verdict_counts(len(runs))
+        return [
+            _summary_row(run, out, i, kinds[i], verdicts[i], step[i], structure.with_dynamics, runs[i].mechanism.effort_units)
+            for i, run in enumerate(run_ids)
+        ]
+
+    return rows
 
 
 def _simulate_padded(runs: list[SweepRun], q0: np.ndarray, structure: Structure, size: int):
-    """:func:`simulate_chunk` of the runs padded to ``size``; the models, dynamics, steps
-    and outputs of the real runs only (leading axis = run)."""
+    """:func:`simulate_chunk` of the runs padded to ``size``, dispatched: the models, dynamics and
+    steps of the real runs only (leading axis = run), and the outputs of all ``size`` (device
+    arrays, still being computed)."""
     count = len(runs)
     padded = runs + [runs[-1]] * (size - count)
     q0 = np.concatenate([q0, np.repeat(q0[-1:], size - count, axis=0)])
@@ -180,7 +195,6 @@ def _simulate_padded(runs: list[SweepRun], q0: np.ndarray, structure: Structure,
         stop_at_stationary=structure.stop_at_stationary,
         batching=structure.batching,
     )
-    out = {k: np.asarray(v)[:count] for k, v in out.items()}
     models = jax.tree_util.tree_map(lambda leaf: leaf[:count], models)
     dynamics = None if dynamics is None else jax.tree_util.tree_map(lambda leaf: leaf[:count], dynamics)
     return models, dynamics, step[:count], out
@@ -230,4 +244,5 @@ __all__ = [
     "inverse_kinematics_of_runs",
     "start_states",
     "summary_rows",
+    "summary_rows_later",
 ]
