@@ -14,7 +14,7 @@ Both sides integrate the same ODE with the same integrator and the same per-step
 
 The JAX side is ``scpm.sc.integrator.integrate`` unchanged (calls of a compiled while
 loop of ``STEPS_PER_CALL`` steps, one program for every duration), timed after
-compilation, beside ``integrate_fixed`` compiled as one ``lax.scan`` of all the steps. The runs are interleaved (each round: C once, then every JAX
+compilation, beside ``integrate_sampled`` (the sweeps' loop, sampling nothing here) compiled as one ``lax.scan`` of all the steps. The runs are interleaved (each round: C once, then every JAX
 program once), and "JAX/C per round" is the median over rounds of the ratio within a
 round, the steadiest figure on a loaded machine. The C side is written to a temporary directory, compiled with
 ``gcc -O2 -lm`` and timed inside the program (clock_gettime around the loop); the
@@ -49,7 +49,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import scpm
-from scpm.sc.integrator import Status, integrate, integrate_fixed
+from scpm.sc.integrator import Status, integrate, integrate_sampled
 from scpm.sc.nullspace import closure
 
 STEP = 0.01
@@ -211,6 +211,11 @@ int main(int argc, char **argv) {
 
 
 # -- problem setup ----------------------------------------------------------------------
+def _nothing(mech, q):
+    """No per-sample values: integrate_sampled's loop with the steps alone."""
+    return ()
+
+
 def setup():
     mech = scpm.FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0))
     path = scpm.LinePath.create([0.0, 1.0], [1.0, 0.0])
@@ -366,11 +371,11 @@ def main(argv=None):
         # that a change in the load of a shared machine hits both sides alike.
         # The last program has the model baked in as compile-time constants: what scpm
         # gives up so that a new geometry or time law reuses the compiled program.
-        fixed = jax.jit(lambda m, p, lw, q: integrate_fixed(m, p, lw, q, step, n_steps=n_steps))
-        constant = jax.jit(lambda q: integrate_fixed(mech, path, law, q, step, n_steps=n_steps))
+        fixed = jax.jit(lambda m, p, lw, q: integrate_sampled(m, p, lw, q, step, _nothing, n_steps=n_steps))
+        constant = jax.jit(lambda q: integrate_sampled(mech, path, law, q, step, _nothing, n_steps=n_steps))
         programs = {
             "JAX integrate": jax_run,
-            "JAX integrate_fixed (one scan)": lambda: fixed(mech, path, law, q0),
+            "JAX integrate_sampled (one scan)": lambda: fixed(mech, path, law, q0),
             "JAX, model as constants (scan)": lambda: constant(q0),
         }
         compile_s = {}
@@ -428,7 +433,7 @@ def main(argv=None):
 
     used = rows[0]
     results["integrate"] = {k: used[k] for k in ("steps_per_s", "ratio", "ratio_per_round_median")}
-    chunked_vs_scan = statistics.median(f / c for c, f in zip(times["JAX integrate"], times["JAX integrate_fixed (one scan)"]))
+    chunked_vs_scan = statistics.median(f / c for c, f in zip(times["JAX integrate"], times["JAX integrate_sampled (one scan)"]))
     results["integrate"]["speed_vs_one_scan_per_round"] = chunked_vs_scan
     print(
         f"\nintegrate: {used['steps_per_s']:.4g} steps/s, C {c_sps:.4g} steps/s, ratio {used['ratio']:.3f} "

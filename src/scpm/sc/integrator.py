@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+from collections.abc import Callable
 from functools import partial
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import jax
 import jax.numpy as jnp
@@ -26,7 +27,7 @@ from jax.typing import ArrayLike
 from scpm._arrays import CHUNKS, in_chunks
 from scpm._cache import cached_jit
 from scpm._linalg import solve_spd
-from scpm.mechanisms.base import Mechanism
+from scpm.mechanisms.base import Mechanism, trig_once
 from scpm.paths import Path
 from scpm.sc.nullspace import (
     augmented_jacobian,
@@ -172,27 +173,44 @@ def _start(q0: Array) -> tuple[Array, Array, Array]:
     return q0, jnp.asarray(Status.COMPLETED, dtype=jnp.int32), jnp.asarray(1, dtype=jnp.int32)
 
 
-def integrate_fixed(
+def integrate_sampled(
     mech: Mechanism,
     path: Path,
     law: TimeLaw,
     q0: Array,
     step: Array,
+    sample: Callable[[Mechanism, Array], Any],
     *,
     n_steps: int,
     correction_iterations: int = 1,
     stop_at_stationary: bool = True,
     stationary_tol: float | Array = 1e-6,
-) -> tuple[Array, Array, Array]:
+) -> tuple[Array, Any, Array, Array]:
     """:func:`integrate` as a traceable function of a static ``n_steps``, for use inside
-    another compiled program (the batch path vmaps it over runs); same returns."""
+    another compiled program (the batch path maps it over runs), with ``sample(mech, q)`` (a
+    pytree of arrays) evaluated at every sample in the same loop.
 
-    def body(carry, _):
-        carry = _advance(mech, path, law, carry, step, correction_iterations, stop_at_stationary, stationary_tol)
-        return carry, carry[0]
+    Returns the samples (n_steps + 1, n+1), the pytree of ``sample``'s values with leaves of
+    leading size n_steps + 1, n_valid and status (as :func:`integrate`).
 
-    (_, status, n_valid), qs = jax.lax.scan(body, _start(q0), None, length=n_steps)
-    return jnp.concatenate([q0[None], qs]), n_valid, status
+    A sample's values and the step from it read the same joint angles' (cos, sin) pairs and
+    Jacobians: in one loop body under ``trig_once`` XLA computes them once. The mechanism
+    rides in the carry behind an optimization barrier, for the reason the torque loop
+    gives (:func:`scpm.dynamics.analysis.inverse_dynamics_batch`): its reads stay in the loop.
+    """
+
+    def body(carried, _):
+        mech, carry = carried
+        mech = jax.lax.optimization_barrier(mech)
+        values = sample(mech, carry[0])
+        after = _advance(mech, path, law, carry, step, correction_iterations, stop_at_stationary, stationary_tol)
+        return (mech, after), (carry[0], values)
+
+    with trig_once():
+        (mech, (q, status, n_valid)), (qs, values) = jax.lax.scan(body, (mech, _start(q0)), None, length=n_steps)
+        last = sample(mech, q)
+    values = jax.tree_util.tree_map(lambda every, end: jnp.concatenate([every, end[None]]), values, last)
+    return jnp.concatenate([qs, q[None]]), values, n_valid, status
 
 
 STEPS_PER_CALL = 16384

@@ -5,7 +5,7 @@ each run in Python. Here a chunk of B runs that share their static structure (me
 kind, path kind, time law, number of steps, correction, dynamics layout) is one
 compiled program over the stacked pytrees of the runs:
 
-1. the compiled RK4 loop (``integrate_fixed``) over the runs, on a CPU by ``lax.map``,
+1. the compiled RK4 loop (``integrate_sampled``) over the runs, on a CPU by ``lax.map``,
    each run one native loop (vectorising several runs per loop was slower on XLA:CPU),
    on an accelerator vmapped (:mod:`scpm._batching`), with the
    per-sample event measures, closure residual, cond(D_x f) and, with dynamics, the
@@ -41,7 +41,7 @@ from scpm.dynamics.singular_limit import VERDICTS, expansion_states, expansion_t
 from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
-from scpm.sc.integrator import Status, integrate_fixed
+from scpm.sc.integrator import Status, integrate_sampled
 from scpm.sc.nullspace import closure, output_jacobian
 from scpm.sc.roots import over_queries
 from scpm.studies.maps import determinant, gram_eigenvalues
@@ -72,16 +72,9 @@ def _cond(mech, path, q):
     return sigma_max / jnp.maximum(sigma_min, sigma_max * jnp.finfo(q.dtype).eps ** 2 + tiny)
 
 
-def _per_sample(mech, path, law, params, qs):
-    """Event measures (N, 3), closure residual, cond(D_x f) and, with ``params``, max |tau_i|
-    (N,) at the samples qs (N, n+1) of one run.
-
-    One sample per iteration of a natively compiled loop, as the torque loop of
-    :func:`scpm.dynamics.analysis.inverse_dynamics_batch` does and for its reasons: the
-    measures, cond and torques read the same joint angles' (cos, sin) pairs (``trig_once``)
-    and the same Jacobians, evaluated once per sample; vmapped over the samples, each would
-    stream (N,)-sized arrays through memory between small kernels.
-    """
+def _sample_values(path, law, params):
+    """The function of (mech, q) to the event measures (3,), closure residual, cond(D_x f) and,
+    with ``params``, max |tau_i| at a sample, for :func:`scpm.sc.integrator.integrate_sampled`."""
 
     def sample(mech, q):
         out = {
@@ -93,12 +86,7 @@ def _per_sample(mech, path, law, params, qs):
             out["peak_tau"] = jnp.max(jnp.abs(inverse_dynamics(mech, params, path, law, q)["tau"]))
         return out
 
-    def body(carried, q):
-        carried = jax.lax.optimization_barrier(carried)  # keeps the mechanism's reads in the loop
-        return carried, sample(carried, q)
-
-    with trig_once():
-        return jax.lax.scan(body, mech, qs)[1]
+    return sample
 
 
 @cached_jit(static_argnames=("n_steps", "correction_iterations", "stop_at_stationary", "batching"))
@@ -126,18 +114,18 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
 
     def one(args):
         mech, path, law, params, q0, step = args
-        qs, n_valid, status = integrate_fixed(
+        qs, per, n_valid, status = integrate_sampled(
             mech,
             path,
             law,
             q0,
             step,
+            _sample_values(path, law, params),
             n_steps=n_steps,
             correction_iterations=correction_iterations,
             stop_at_stationary=stop_at_stationary,
         )
         valid = jnp.arange(n_steps + 1) < n_valid
-        per = _per_sample(mech, path, law, params, qs)
         out = {
             "q": qs,
             "measures": per["measures"],
@@ -306,7 +294,7 @@ def _expansion_terms(mech, params, path, law, q, row, *, batching):
     :func:`scpm.dynamics.singular_limit.expansion_states`, and D and N of
     :func:`scpm.dynamics.singular_limit.expansion_terms` at its states.
 
-    The states' dynamics run one per iteration of a native loop, as in :func:`_per_sample`.
+    The states' dynamics run one per iteration of a native loop, as the torque loop does.
     ``row`` numbers the events as :func:`scpm.sc.roots.over_queries` reads it (padding skipped).
     """
 
