@@ -3,6 +3,7 @@ its agreement with the torque on refined grids around real DK events."""
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 import pytest
 
@@ -161,8 +162,16 @@ def test_a_batch_of_events_gives_each_events_own_verdict(rng):
     assert verdicts == {TorqueVerdict.CONSISTENT, TorqueVerdict.INFEASIBLE, TorqueVerdict.UNDETERMINED}
     # the sweeps' verdicts alone, from D and N: the same
     offsets, d_x_f, rhs, d_theta_f = (np.stack([cases[i][k] for i in order]) for k in range(4))
-    codes = sl.verdicts_from_terms(offsets, *sl.expansion_terms(d_x_f, rhs, d_theta_f))
+    det, numerator = sl.expansion_terms(d_x_f, rhs, d_theta_f)
+    codes = sl.verdicts_from_terms(offsets, det, numerator)
     assert [sl.VERDICTS[c] for c in codes] == [b.verdict for b in batch]
+    # and compiled (jnp), as the sweeps' expansion program computes them: the same where final
+    traced, final = jax.jit(sl.traced_verdicts)(offsets, det.reshape(len(order), -1), numerator.reshape(len(order), -1, 2))
+    traced, final = np.asarray(traced), np.asarray(final)
+    assert np.array_equal(traced[final], codes[final])
+    # not final: D identically zero, and the 6-fold zero (|D| ~ 1e-6 on the contour: its count
+    # is off an integer by more than COUNT_TOL); the sweeps give those to verdicts_from_terms
+    assert sorted(batch[i].det_order for i in np.nonzero(~final)[0]) == [6, sl.MAX_ORDER + 1]
     assert (
         sl.singular_limits(
             np.zeros(0), np.zeros((0, 2, sl.NODES)), np.zeros((0, 42, 2, 2)), np.zeros((0, 42, 2)), np.zeros((0, 42, 2))

@@ -38,6 +38,7 @@ disagree, the verdict is ``torque_undetermined`` with the reason.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
 import functools
@@ -237,16 +238,21 @@ class _Expansion:
     floors: np.ndarray  # (B, TAYLOR_ROWS, m)
 
 
-def _taylor_transform(centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _quiet(xp):
+    """NumPy's warnings off for divisions that the code masks (jnp has none)."""
+    return np.errstate(divide="ignore", invalid="ignore", over="ignore") if xp is np else contextlib.nullcontext()
+
+
+def _taylor_transform(centre, xp=np):
     """The map from Chebyshev coefficients to the first TAYLOR_ROWS Taylor coefficients about
     ``centre`` (B,), shape (B, TAYLOR_ROWS, NODES), and the norms of its rows (B, TAYLOR_ROWS)
-    (they scale a coefficient's floor)."""
-    powers = np.asarray(centre, dtype=float)[:, None] ** np.arange(NODES)
-    transform = (powers @ _taylor_weights()).reshape(-1, TAYLOR_ROWS, NODES)
-    return transform, np.sqrt(np.einsum("bij,bij->bi", transform, transform))
+    (they scale a coefficient's floor); ``xp`` np or jnp, as for the functions below."""
+    powers = centre[:, None] ** xp.arange(NODES)
+    transform = xp.matmul(powers, _taylor_weights()).reshape(-1, TAYLOR_ROWS, NODES)
+    return transform, xp.sqrt(xp.sum(transform * transform, axis=2))
 
 
-def _expand(values: np.ndarray, transform: tuple[np.ndarray, np.ndarray]) -> _Expansion:
+def _expand(values, transform, xp=np) -> _Expansion:
     """Taylor coefficients by ``transform`` (:func:`_taylor_transform`) of functions sampled at
     the Chebyshev nodes.
 
@@ -254,17 +260,17 @@ def _expand(values: np.ndarray, transform: tuple[np.ndarray, np.ndarray]) -> _Ex
     of the tail plateau (median of the last third), at least eps times the values.
     """
     matrix, row_norms = transform
-    cheb = _interpolation() @ values  # (B, NODES, m)
-    tail = np.median(np.abs(cheb[:, -(NODES // 3) :]), axis=1)
-    noise = np.maximum(tail, np.finfo(float).eps * np.max(np.abs(values), axis=1)) + np.finfo(float).tiny
-    return _Expansion(matrix @ cheb, row_norms[:, :, None] * noise[:, None, :])
+    cheb = xp.matmul(_interpolation(), values)  # (B, NODES, m)
+    tail = xp.median(xp.abs(cheb[:, -(NODES // 3) :]), axis=1)
+    noise = xp.maximum(tail, np.finfo(float).eps * xp.max(xp.abs(values), axis=1)) + np.finfo(float).tiny
+    return _Expansion(xp.matmul(matrix, cheb), row_norms[:, :, None] * noise[:, None, :])
 
 
-def _orders(expansion: _Expansion) -> np.ndarray:
+def _orders(expansion: _Expansion, xp=np):
     """Lowest k with a significant Taylor coefficient, per function: (B, m) int, -1 where none."""
-    significant = np.abs(expansion.coefficients) > SIGNIFICANCE * expansion.floors
+    significant = xp.abs(expansion.coefficients) > SIGNIFICANCE * expansion.floors
     significant = significant[:, : MAX_ORDER + 1]
-    return np.where(significant.any(axis=1), np.argmax(significant, axis=1), -1)
+    return xp.where(significant.any(axis=1), xp.argmax(significant, axis=1), -1)
 
 
 CONTOUR = 128
@@ -300,22 +306,28 @@ def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
     inside (a count off an integer), the roots come from ``np.roots`` (the eigenvalues of
     the companion matrix), as for a D that vanishes identically.
     """
-    u, values, slopes = _contour()
-    cheb = _interpolation() @ det_values.T  # (NODES, E)
-    p, dp = values @ cheb, slopes @ cheb  # (CONTOUR, E)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        weight = u[:, None] * dp / p  # u p'/p
-        count = np.mean(weight, axis=0)
-        total = np.mean(u[:, None] * weight, axis=0)
-        centres = np.where(np.rint(count.real) > 0, total.real / np.rint(count.real), 0.0)
-    exact = (
-        np.all(np.isfinite(weight), axis=0)
-        & (np.abs(count - np.rint(count.real)) <= COUNT_TOL)
-        & (np.abs(total.imag) <= COUNT_TOL * CLUSTER)
-    )
+    centres, exact = _contour_centres(det_values)
     for e in np.nonzero(~exact)[0]:
         centres[e] = _centre_by_roots(det_values[e])
     return centres
+
+
+def _contour_centres(det_values, xp=np):
+    """The contour integrals' centres of :func:`_cluster_centres` (E,), and whether each is
+    exact (E,) bool (where not, the roots must be found one by one)."""
+    u, values, slopes = _contour()
+    cheb = xp.matmul(_interpolation(), det_values.T)  # (NODES, E)
+    p, dp = xp.matmul(values, cheb), xp.matmul(slopes, cheb)  # (CONTOUR, E)
+    with _quiet(xp):
+        weight = u[:, None] * dp / p  # u p'/p
+        count = xp.mean(weight, axis=0)
+        total = xp.mean(u[:, None] * weight, axis=0)
+        roots = xp.rint(count.real)
+        centres = xp.where(roots > 0, total.real / xp.where(roots > 0, roots, 1.0), 0.0)
+    exact = (
+        xp.all(xp.isfinite(weight), axis=0) & (xp.abs(count - roots) <= COUNT_TOL) & (xp.abs(total.imag) <= COUNT_TOL * CLUSTER)
+    )
+    return centres, exact
 
 
 def _centre_by_roots(det_values: np.ndarray) -> float:
@@ -327,9 +339,9 @@ def _centre_by_roots(det_values: np.ndarray) -> float:
     return float(np.mean(near.real)) if near.size else 0.0
 
 
-def _radius(offsets: np.ndarray) -> np.ndarray:
+def _radius(offsets, xp=np):
     """The expansion radius [s] of each set of offsets (..., NODES)."""
-    return np.max(np.abs(offsets), axis=-1) / float(np.max(np.abs(_nodes())))
+    return xp.max(xp.abs(offsets), axis=-1) / float(np.max(np.abs(_nodes())))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -342,34 +354,34 @@ class _Limits:
     coefficient: np.ndarray
 
 
-def _limits_at_radius(offsets: np.ndarray, det: np.ndarray, numerator: np.ndarray, centre: np.ndarray) -> _Limits:
+def _limits_at_radius(offsets, det, numerator, centre, xp=np) -> _Limits:
     """Orders and C about t* = ``centre`` [s] (B,) from one radius's samples each: offsets (B, NODES),
     det (B, NODES), numerator (B, NODES, n)."""
-    radius = _radius(offsets)
-    transform = _taylor_transform(centre / radius)
-    d_exp = _expand(det[:, :, None], transform)
-    d = _orders(d_exp)[:, 0]
-    n_exp = _expand(numerator, transform)
-    rows = np.arange(len(d))
-    d_at = np.maximum(d, 1)
+    radius = _radius(offsets, xp)
+    transform = _taylor_transform(centre / radius, xp)
+    d_exp = _expand(det[:, :, None], transform, xp)
+    d = _orders(d_exp, xp)[:, 0]
+    n_exp = _expand(numerator, transform, xp)
+    rows = xp.arange(d.shape[0])
+    d_at = xp.maximum(d, 1)
     # The centre is known to about floor_(d-1) / (d a_d): a numerator's zero closer than that
     # to it cannot be told from one at it (only where d > 0).
-    with np.errstate(divide="ignore", invalid="ignore"):
-        uncertainty = d_exp.floors[rows, d_at - 1, 0] / (d_at * np.abs(d_exp.coefficients[rows, d_at, 0]))
-    uncertainty = np.where(d > 0, uncertainty, 0.0)
-    slope = np.arange(1, TAYLOR_ROWS)[None, :, None] * np.abs(n_exp.coefficients[:, 1:])
-    floors = n_exp.floors.copy()
-    floors[:, :-1] = np.where(
-        (d > 0)[:, None, None], np.maximum(floors[:, :-1], slope * uncertainty[:, None, None]), floors[:, :-1]
+    with _quiet(xp):
+        uncertainty = d_exp.floors[rows, d_at - 1, 0] / (d_at * xp.abs(d_exp.coefficients[rows, d_at, 0]))
+    uncertainty = xp.where(d > 0, uncertainty, 0.0)
+    slope = xp.arange(1, TAYLOR_ROWS)[None, :, None] * xp.abs(n_exp.coefficients[:, 1:])
+    widened = xp.where(
+        (d > 0)[:, None, None], xp.maximum(n_exp.floors[:, :-1], slope * uncertainty[:, None, None]), n_exp.floors[:, :-1]
     )
-    orders = _orders(_Expansion(n_exp.coefficients, floors))  # (B, n)
-    p = np.min(np.where(orders >= 0, orders, NODES), axis=1)
+    floors = xp.concatenate([widened, n_exp.floors[:, -1:]], axis=1)
+    orders = _orders(_Expansion(n_exp.coefficients, floors), xp)  # (B, n)
+    p = xp.min(xp.where(orders >= 0, orders, NODES), axis=1)
     bounded = (p == NODES) | (p >= d)
-    p_at = np.minimum(p, TAYLOR_ROWS - 1)  # a bounded one's C is not used
-    leading = np.max(np.where(orders == p[:, None], np.abs(n_exp.coefficients[rows, p_at]), 0.0), axis=1)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        coefficient = leading / np.abs(d_exp.coefficients[rows, np.maximum(d, 0), 0]) * radius ** (d - p)  # u -> seconds
-    return _Limits(d, np.where(bounded, -1, p), np.where(bounded | (d < 0), 0.0, coefficient))
+    p_at = xp.minimum(p, TAYLOR_ROWS - 1)  # a bounded one's C is not used
+    leading = xp.max(xp.where(orders == p[:, None], xp.abs(n_exp.coefficients[rows, p_at]), 0.0), axis=1)
+    with _quiet(xp):
+        coefficient = leading / xp.abs(d_exp.coefficients[rows, xp.maximum(d, 0), 0]) * radius ** (d - p)  # u -> seconds
+    return _Limits(d, xp.where(bounded, -1, p), xp.where(bounded | (d < 0), 0.0, coefficient))
 
 
 def singular_limits(
@@ -417,6 +429,20 @@ def verdicts_from_terms(offsets: np.ndarray, det: np.ndarray, numerator: np.ndar
     return _verdict_codes(_centres_and_limits(offsets, det, numerator)[1])
 
 
+def traced_verdicts(offsets, det, numerator):
+    """:func:`verdicts_from_terms` in jnp, for a compiled program: the verdict indices (E,) and
+    whether each is final (E,) bool. It is not where a root of D lies so near the contour of
+    :func:`_cluster_centres` that its roots must be found one by one: there the caller takes
+    :func:`verdicts_from_terms`."""
+    events = offsets.shape[0]
+    det = det.reshape(events, len(RADII), NODES)
+    numerator = numerator.reshape(events, len(RADII), NODES, -1)
+    centre, exact = _contour_centres(det[:, 0], jnp)
+    centre = centre * _radius(offsets[:, 0], jnp)
+    limits = [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre, jnp) for j in range(len(RADII))]
+    return _verdict_codes(limits, jnp), exact
+
+
 def _centres_and_limits(offsets, det, numerator) -> tuple[np.ndarray, list[_Limits]]:
     """t* - t_event [s] (E,) and the orders and C of each radius (widest first)."""
     offsets = np.asarray(offsets, dtype=float)
@@ -431,18 +457,18 @@ VERDICTS = tuple(TorqueVerdict)
 """The verdicts in the order of their indices (:func:`verdicts_from_terms`)."""
 
 
-def _verdict_codes(limits: list[_Limits]) -> np.ndarray:
+def _verdict_codes(limits: list[_Limits], xp=np):
     """Each event's verdict (index into VERDICTS), from each radius's orders, the widest first:
     undetermined where the widest resolves no det order or another radius's (det order,
     numerator order) differs; consistent where N vanishes to at least the det order;
     infeasible otherwise."""
     first = limits[0]
-    agree = np.ones(len(first.det_order), bool)
+    agree = xp.ones(first.det_order.shape, bool)
     for other in limits[1:]:
         same = (other.det_order == first.det_order) & (other.numerator_order == first.numerator_order)
-        agree &= (other.det_order >= 0) & same
+        agree = agree & (other.det_order >= 0) & same
     index = {verdict: i for i, verdict in enumerate(VERDICTS)}
-    return np.select(
+    return xp.select(
         [(first.det_order < 0) | ~agree, first.numerator_order < 0],
         [index[TorqueVerdict.UNDETERMINED], index[TorqueVerdict.CONSISTENT]],
         index[TorqueVerdict.INFEASIBLE],
@@ -519,5 +545,6 @@ __all__ = [
     "singular_limit",
     "singular_limits",
     "time_radius",
+    "traced_verdicts",
     "verdicts_from_terms",
 ]

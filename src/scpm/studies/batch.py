@@ -37,7 +37,13 @@ from scpm._arrays import in_chunks
 from scpm._batching import default_batching, over_batch
 from scpm._cache import cached_jit
 from scpm.dynamics.analysis import inverse_dynamics
-from scpm.dynamics.singular_limit import VERDICTS, expansion_states, expansion_terms, verdicts_from_terms
+from scpm.dynamics.singular_limit import (
+    VERDICTS,
+    expansion_states,
+    expansion_terms,
+    traced_verdicts,
+    verdicts_from_terms,
+)
 from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
@@ -289,13 +295,16 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
 
 
 @cached_jit(static_argnames=("batching",))
-def _expansion_terms(mech, params, path, law, q, row, *, batching):
-    """Per DK event (over the events' models): the expansion offsets (len(RADII), NODES) of
-    :func:`scpm.dynamics.singular_limit.expansion_states`, and D and N of
-    :func:`scpm.dynamics.singular_limit.expansion_terms` at its states.
+def _expansion_verdicts(mech, params, path, law, q, row, *, batching):
+    """Per DK event (over the events' models): its torque verdict, by
+    :func:`scpm.dynamics.singular_limit.traced_verdicts` on D and N of
+    :func:`scpm.dynamics.singular_limit.expansion_terms` at the states of
+    :func:`scpm.dynamics.singular_limit.expansion_states`.
 
-    The states' dynamics run one per iteration of a native loop, as the torque loop does.
-    ``row`` numbers the events as :func:`scpm.sc.roots.over_queries` reads it (padding skipped).
+    Returns the verdict indices (E,), whether each is final (E,), and the offsets, D and N
+    (for those that are not). The states' dynamics run one per iteration of a native loop,
+    as the torque loop does. ``row`` numbers the events as
+    :func:`scpm.sc.roots.over_queries` reads it (padding skipped).
     """
 
     def one(event, skip):
@@ -316,18 +325,26 @@ def _expansion_terms(mech, params, path, law, q, row, *, batching):
         blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(terms))
         return jax.lax.cond(skip, lambda: blank, terms)
 
-    return over_queries(one, (mech, params, path, law, q), row, batching)
+    offsets, det, numerator = over_queries(one, (mech, params, path, law, q), row, batching)
+    codes, final = traced_verdicts(offsets, det, numerator)
+    return codes, final, offsets, det, numerator
 
 
 def _verdicts(dense: _Dense, params, found: LocatedEvents, dk: np.ndarray) -> np.ndarray:
-    """Torque verdicts (indices into VERDICTS) of the DK events ``dk`` (indices into ``found``)."""
+    """Torque verdicts (indices into VERDICTS) of the DK events ``dk`` (indices into ``found``):
+    in the compiled program, but those whose root cluster must be found one by one in NumPy
+    (:func:`scpm.dynamics.singular_limit.verdicts_from_terms`)."""
     if not dk.size:
         return np.zeros(0, int)
 
-    def terms(idx, row):
+    def block(idx, row):
         runs = found.runs[idx]
         mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], dense.models)
         p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
-        return _expansion_terms(mech, p, path, law, found.described["q"][idx], row, batching=dense.batching)
+        return _expansion_verdicts(mech, p, path, law, found.described["q"][idx], row, batching=dense.batching)
 
-    return verdicts_from_terms(*in_chunks(terms, dk, np.arange(dk.size), sizes=(BLOCK,)))
+    codes, final, offsets, det, numerator = in_chunks(block, dk, np.arange(dk.size), sizes=(BLOCK,))
+    redo = ~final
+    if redo.any():
+        codes[redo] = verdicts_from_terms(offsets[redo], det[redo], numerator[redo])
+    return codes
