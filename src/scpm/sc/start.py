@@ -106,7 +106,7 @@ def start_angles(x, margin, branch_plus, branch_minus, *, s: float, theta_a=None
         raise StartStateError("theta_a", "give exactly one of theta_a and working_mode")
     if working_mode is not None:
         modes = np.asarray(working_mode)
-        if modes.shape != (n,) or not np.all(np.isin(modes, (-1, 1))):
+        if modes.shape != (n,) or not np.all((modes == 1) | (modes == -1)):
             raise StartStateError("working_mode", f"expected {n} values, each +1 or -1, got {working_mode!r}")
         return np.where(modes > 0, branch_plus, branch_minus)
     units = ("rad",) * n if units is None else tuple(units)

@@ -45,7 +45,7 @@ from scpm.dynamics.singular_limit import (
     verdicts_from_terms,
 )
 from scpm.mechanisms.base import trig_once
-from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
+from scpm.sc.dense import WINDOW, event_measures, locate_one
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
 from scpm.sc.integrator import Status, integrate_sampled
 from scpm.sc.nullspace import closure, output_jacobian
@@ -153,26 +153,36 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
 # -- dense output over candidates of many runs --------------------------------------------
 @cached_jit(static_argnames=("correction_iterations", "batching"))
 def _locate_many(
-    mech,
-    path,
-    law,
-    window,
-    first,
-    last,
-    t0,
-    step,
-    lo,
-    hi,
-    which,
-    derivative,
-    locate,
-    time_tol,
-    row,
-    *,
-    correction_iterations,
-    batching,
+    models, q, n_valid, step, runs, lo, hi, which, derivative, locate, time_tol, row, *, correction_iterations, batching
 ):
-    queries = (mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol)
+    """``scpm.sc.dense.locate_one`` over queries of many runs: ``models`` (mech, path, law
+    with leaves (B, ...)), the samples ``q`` (B, N+1, n+1), ``n_valid`` and ``step`` (B,) of a
+    chunk's runs; ``runs`` (the query's run), lo, hi, which, derivative and row (M,), locate
+    and time_tol scalars. Each query's model and window of samples are gathered here, as
+    :func:`scpm.sc.dense.window_starts` places it."""
+    rows = q.shape[1]
+    step = step[runs]
+    first = jnp.clip(jnp.rint(lo / step).astype(int) - 3, 0, jnp.maximum(jnp.minimum(n_valid[runs], rows) - WINDOW, 0))
+    first = jnp.minimum(first, rows - WINDOW)
+    window = q[runs[:, None], first[:, None] + jnp.arange(WINDOW)[None, :]]
+    mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], models)
+    count = runs.shape[0]
+    queries = (
+        mech,
+        path,
+        law,
+        window,
+        first,
+        jnp.full(count, rows - 1),
+        jnp.zeros(count),
+        step,
+        lo,
+        hi,
+        which,
+        derivative,
+        jnp.full(count, locate),
+        jnp.full(count, time_tol),
+    )
     return over_queries(
         lambda query, skip: locate_one(*query, skip, correction_iterations=correction_iterations), queries, row, batching
     )
@@ -188,10 +198,11 @@ class _Dense:
     """Dense output for query times of many runs: each query carries its run's model and sample window."""
 
     def __init__(self, models, q, n_valid, step, correction_iterations, time_tol, batching: str | None = None):
-        self.models = models  # (mech, path, law), leaves (B, ...) as NumPy
-        self.q = q  # (B, N+1, n+1)
-        self.n_valid = n_valid
-        self.step = step  # (B,)
+        # on the device once: each call of the located program then moves only its queries
+        self.models = jax.device_put(models)  # (mech, path, law), leaves (B, ...)
+        self.q = jax.device_put(q)  # (B', N+1, n+1), B' >= B
+        self.n_valid = jax.device_put(n_valid)
+        self.step = jax.device_put(step)  # (B,)
         self.correction_iterations = correction_iterations
         self.time_tol = float(time_tol)
         self.batching = default_batching() if batching is None else batching
@@ -204,25 +215,18 @@ class _Dense:
         return in_chunks(partial(self._run_block, locate=locate), *columns, sizes=(BLOCK,))
 
     def _run_block(self, runs, lo, hi, which, derivative, row, *, locate: bool):
-        step = self.step[runs]
-        rows = self.q.shape[1]
-        first = window_starts(lo, 0.0, step, np.minimum(self.n_valid[runs], rows))
-        first = np.minimum(first, rows - WINDOW)
-        window = self.q[runs[:, None], first[:, None] + np.arange(WINDOW)[None, :]]
-        models = jax.tree_util.tree_map(lambda leaf: leaf[runs], self.models)
         return _locate_many(
-            *models,
-            window,
-            first,
-            np.full(len(runs), rows - 1),
-            np.zeros(len(runs)),
-            step,
+            self.models,
+            self.q,
+            self.n_valid,
+            self.step,
+            runs,
             lo,
             hi,
             which.astype(int),
             derivative.astype(bool),
-            np.full(len(runs), locate),
-            np.full(len(runs), self.time_tol),
+            locate,
+            self.time_tol,
             row,
             correction_iterations=self.correction_iterations,
             batching=self.batching,
@@ -295,8 +299,10 @@ def chunk_events(models, q, measures, n_valid, status, step, structure: Structur
 
 
 @cached_jit(static_argnames=("batching",))
-def _expansion_verdicts(mech, params, path, law, q, row, *, batching):
-    """Per DK event (over the events' models): its torque verdict, by
+def _expansion_verdicts(models, params, runs, q, row, *, batching):
+    """Per DK event (state q (E, n+1) of run ``runs`` (E,), whose models and dynamic
+    parameters are gathered here from the chunk's ``models`` and ``params``): its torque
+    verdict, by
     :func:`scpm.dynamics.singular_limit.traced_verdicts` on D and N of
     :func:`scpm.dynamics.singular_limit.expansion_terms` at the states of
     :func:`scpm.dynamics.singular_limit.expansion_states`.
@@ -325,6 +331,8 @@ def _expansion_verdicts(mech, params, path, law, q, row, *, batching):
         blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(terms))
         return jax.lax.cond(skip, lambda: blank, terms)
 
+    mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], models)
+    params = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
     offsets, det, numerator = over_queries(one, (mech, params, path, law, q), row, batching)
     codes, final = traced_verdicts(offsets, det, numerator)
     return codes, final, offsets, det, numerator
@@ -337,13 +345,13 @@ def _verdicts(dense: _Dense, params, found: LocatedEvents, dk: np.ndarray) -> np
     if not dk.size:
         return np.zeros(0, int)
 
-    def block(idx, row):
-        runs = found.runs[idx]
-        mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], dense.models)
-        p = jax.tree_util.tree_map(lambda leaf: leaf[runs], params)
-        return _expansion_verdicts(mech, p, path, law, found.described["q"][idx], row, batching=dense.batching)
+    params = jax.device_put(params)
 
-    codes, final, offsets, det, numerator = in_chunks(block, dk, np.arange(dk.size), sizes=(BLOCK,))
+    def block(runs, q, row):
+        return _expansion_verdicts(dense.models, params, runs, q, row, batching=dense.batching)
+
+    columns = (found.runs[dk], found.described["q"][dk], np.arange(dk.size))
+    codes, final, offsets, det, numerator = in_chunks(block, *columns, sizes=(BLOCK,))
     redo = ~final
     if redo.any():
         codes[redo] = verdicts_from_terms(offsets[redo], det[redo], numerator[redo])
