@@ -34,13 +34,18 @@ HOOKED = """
 import sys, time
 import scpm.io.sweep_output, scpm.pipeline.sweep_schedule
 
-run_chunk, write_chunk = scpm.pipeline.sweep_schedule.run_chunk, scpm.io.sweep_output.write_chunk
+run_chunk_later, write_chunk = scpm.pipeline.sweep_schedule.run_chunk_later, scpm.io.sweep_output.write_chunk
 pause = sys.argv.pop(1) == "writing"
 
-def slow_chunk(sweep, index):  # in a worker thread
-    rows = run_chunk(sweep, index)
-    time.sleep(%(slow)r + 0.5 * (index %% 2))  # chunk 1 after chunk 0: the main thread waits between them
-    return rows
+def slow_chunk(sweep, index):  # the worker threads' two steps of a chunk
+    finish = run_chunk_later(sweep, index)
+
+    def slow():
+        rows = finish()
+        time.sleep(%(slow)r + 0.5 * (index %% 2))  # chunk 1 after chunk 0: the main thread waits between them
+        return rows
+
+    return slow
 
 def told_chunk(out, sweep, index, rows):  # in the main thread
     write_chunk(out, sweep, index, rows)
@@ -48,7 +53,7 @@ def told_chunk(out, sweep, index, rows):  # in the main thread
     if pause:
         time.sleep(120)  # the signal lands in run_sweep's loop, between two chunks
 
-scpm.pipeline.sweep_schedule.run_chunk = slow_chunk
+scpm.pipeline.sweep_schedule.run_chunk_later = slow_chunk
 scpm.io.sweep_output.write_chunk = told_chunk
 from %(module)s import %(function)s
 %(function)s()
