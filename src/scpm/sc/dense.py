@@ -56,11 +56,12 @@ bracket (at most two steps wide), so that its programs do not depend on the numb
 samples."""
 
 
-def window_starts(lo: np.ndarray, t0, step, rows) -> np.ndarray:
+def window_starts(lo: np.ndarray, t0, step, rows, xp=np) -> np.ndarray:
     """Index of the first sample of each query's window, shape (M,): three samples before
-    the one nearest ``lo`` [s], within the ``rows`` samples (each >= WINDOW) of its trajectory."""
-    centre = np.rint((np.asarray(lo) - t0) / step).astype(int)
-    return np.clip(centre - 3, 0, np.maximum(np.asarray(rows) - WINDOW, 0))
+    the one nearest ``lo`` [s], within the ``rows`` samples (each >= WINDOW) of its trajectory;
+    ``xp`` np or jnp (in a compiled program)."""
+    centre = xp.rint((xp.asarray(lo) - t0) / step).astype(int)
+    return xp.clip(centre - 3, 0, xp.maximum(xp.asarray(rows) - WINDOW, 0))
 
 
 def _state_at(mech, path, law, window, first, last, t0, step, time, correction_iterations):

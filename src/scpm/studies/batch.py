@@ -16,12 +16,15 @@ compiled program over the stacked pytrees of the runs:
    dense output of many runs (the same compiled root finder, ``scpm.sc.dense.locate_one``,
    mapped over candidates by ``scpm.sc.roots.over_queries``, each with its run's model
    and a window of its samples);
-3. torque verdicts by :func:`scpm.dynamics.singular_limit.verdicts_from_terms`, as
-   ``torque_verdicts`` gives them (the expansion states and their D and N in one compiled call).
+3. torque verdicts by the single run's rule (``torque_verdicts``): the expansion states,
+   their D and N and the verdict in one compiled call per block of DK events
+   (:func:`scpm.dynamics.singular_limit.traced_verdicts`), the rare events whose root
+   cluster must be found one by one in NumPy (``verdicts_from_terms``).
 
 So event counts, kinds and verdicts follow the single-run rules exactly (the tests
-check them run by run). Batches of located candidates are padded to powers of two so a
-sweep compiles each program a handful of times.
+check them run by run). Located candidates and DK events go in blocks of ``BLOCK``, the
+last one padded (its padding skipped), so a sweep compiles each program once per
+structure.
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from scpm.dynamics.singular_limit import (
     verdicts_from_terms,
 )
 from scpm.mechanisms.base import trig_once
-from scpm.sc.dense import WINDOW, event_measures, locate_one
+from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
 from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
 from scpm.sc.integrator import Status, integrate_sampled
 from scpm.sc.nullspace import closure, output_jacobian
@@ -158,12 +161,10 @@ def _locate_many(
     """``scpm.sc.dense.locate_one`` over queries of many runs: ``models`` (mech, path, law
     with leaves (B, ...)), the samples ``q`` (B, N+1, n+1), ``n_valid`` and ``step`` (B,) of a
     chunk's runs; ``runs`` (the query's run), lo, hi, which, derivative and row (M,), locate
-    and time_tol scalars. Each query's model and window of samples are gathered here, as
-    :func:`scpm.sc.dense.window_starts` places it."""
+    and time_tol scalars. Each query's model and window of samples are gathered here."""
     rows = q.shape[1]
     step = step[runs]
-    first = jnp.clip(jnp.rint(lo / step).astype(int) - 3, 0, jnp.maximum(jnp.minimum(n_valid[runs], rows) - WINDOW, 0))
-    first = jnp.minimum(first, rows - WINDOW)
+    first = jnp.minimum(window_starts(lo, 0.0, step, jnp.minimum(n_valid[runs], rows), jnp), rows - WINDOW)
     window = q[runs[:, None], first[:, None] + jnp.arange(WINDOW)[None, :]]
     mech, path, law = jax.tree_util.tree_map(lambda leaf: leaf[runs], models)
     count = runs.shape[0]
