@@ -99,7 +99,13 @@ def error_row(run: int, message: str) -> dict:
 
 
 def _stack(trees: list):
-    """Stack pytrees of identical structure leaf by leaf (NumPy), leading axis = run."""
+    """Stack pytrees of identical structure leaf by leaf (NumPy), leading axis = run.
+
+    Runs of a sweep share their model objects wherever their tables agree (the run set-up
+    builds each once): one object for all is repeated, not stacked leaf by leaf.
+    """
+    if all(tree is trees[0] for tree in trees):
+        return jax.tree_util.tree_map(lambda leaf: np.repeat(np.asarray(leaf)[None], len(trees), axis=0), trees[0])
     return jax.tree_util.tree_map(lambda *leaves: np.stack([np.asarray(v) for v in leaves]), *trees)
 
 
