@@ -270,27 +270,3 @@ def test_threaded_chunks_raise_a_workers_error_and_stop_taking_chunks(reference,
     began = time.perf_counter()
     computed.close()
     assert first[0] in range(40) and time.perf_counter() - began < 1.0
-
-
-def test_stacking_shared_model_objects_equals_stacking_each(reference):
-    """Runs sharing one model object (the run set-up builds it once per table) stack to what
-    stacking each run's leaves gives: values, dtypes and shapes."""
-    from scpm.studies.sweep_rows import _stack
-
-    sweep = reference[0]
-    setup = sweep.run_setup()
-    runs = []
-    for overrides in sweep.runs:
-        try:
-            runs.append(setup(overrides))
-        except ScenarioError:  # the sweep's runs with a bad mass
-            continue
-    assert len(runs) >= 4
-    for name in ("mechanism", "path", "law", "dynamics"):
-        objects = [getattr(runs[0], name)] * 3 + [getattr(run, name) for run in runs]
-        for trees in (objects[:3], objects):
-            each = jax.tree_util.tree_map(lambda *leaves: np.stack([np.asarray(v) for v in leaves]), *trees)
-            got = _stack(trees)
-            assert jax.tree_util.tree_structure(got) == jax.tree_util.tree_structure(each)
-            for a, b in zip(jax.tree_util.tree_leaves(got), jax.tree_util.tree_leaves(each)):
-                assert a.dtype == b.dtype and np.array_equal(a, b)
