@@ -297,15 +297,7 @@ circle than a factor 1.2 either way fails it, and the roots are computed one by 
 
 
 def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
-    """Mean of the roots of each D's interpolant within ``CLUSTER`` of u = 0 (0 if none): (E,) for
-    det_values (E, NODES).
-
-    The count and the sum of those roots are the contour integrals (1/2 pi i) of p'/p and
-    u p'/p over |u| = CLUSTER, by the trapezoidal rule on the Chebyshev series (no root
-    finding). Where a root lies so near the circle that the rule cannot tell whether it is
-    inside (a count off an integer), the roots come from ``np.roots`` (the eigenvalues of
-    the companion matrix), as for a D that vanishes identically.
-    """
+    """:func:`_contour_centres` in NumPy, the centres that are not exact found root by root."""
     centres, exact = _contour_centres(det_values)
     for e in np.nonzero(~exact)[0]:
         centres[e] = _centre_by_roots(det_values[e])
@@ -313,8 +305,16 @@ def _cluster_centres(det_values: np.ndarray) -> np.ndarray:
 
 
 def _contour_centres(det_values, xp=np):
-    """The contour integrals' centres of :func:`_cluster_centres` (E,), and whether each is
-    exact (E,) bool (where not, the roots must be found one by one)."""
+    """Mean of the roots of each D's interpolant within ``CLUSTER`` of u = 0 (0 if none): (E,) for
+    det_values (E, NODES), and whether each is exact (E,) bool.
+
+    The count and the sum of those roots are the contour integrals (1/2 pi i) of p'/p and
+    u p'/p over |u| = CLUSTER, by the trapezoidal rule on the Chebyshev series (no root
+    finding). Where a root lies so near the circle that the rule cannot tell whether it is
+    inside (a count off an integer), or D vanishes identically, the centre is not exact:
+    :func:`_centre_by_roots` finds it from all the roots (``np.roots``, the eigenvalues of the
+    companion matrix).
+    """
     u, values, slopes = _contour()
     cheb = xp.matmul(_interpolation(), det_values.T)  # (NODES, E)
     p, dp = xp.matmul(values, cheb), xp.matmul(slopes, cheb)  # (CONTOUR, E)
@@ -331,7 +331,7 @@ def _contour_centres(det_values, xp=np):
 
 
 def _centre_by_roots(det_values: np.ndarray) -> float:
-    """:func:`_cluster_centres` of one D (NODES,) from all the roots of its interpolant."""
+    """The centre of :func:`_contour_centres` of one D (NODES,) from all the roots of its interpolant."""
     monomial = _chebyshev_to_taylor() @ (_interpolation() @ det_values)  # ascending powers
     nonzero = np.nonzero(monomial)[0]
     roots = np.roots(monomial[: nonzero[-1] + 1][::-1]) if nonzero.size else np.zeros(0)
@@ -414,7 +414,7 @@ def limits_from_terms(t_events: np.ndarray, offsets: np.ndarray, det: np.ndarray
     t_events = np.asarray(t_events, dtype=float)
     if len(t_events) == 0:
         return []
-    centre, limits = _centres_and_limits(offsets, det, numerator)
+    centre, _, limits = _centres_and_limits(offsets, det, numerator)
     codes = _verdict_codes(limits)
     return [
         _verdict(VERDICTS[codes[e]], float(t_events[e]), float(centre[e]), [_at(limit, e) for limit in limits])
@@ -426,7 +426,7 @@ def verdicts_from_terms(offsets: np.ndarray, det: np.ndarray, numerator: np.ndar
     """The verdicts alone of :func:`limits_from_terms`, as indices into :data:`VERDICTS`, shape (E,)."""
     if len(offsets) == 0:
         return np.zeros(0, int)
-    return _verdict_codes(_centres_and_limits(offsets, det, numerator)[1])
+    return _verdict_codes(_centres_and_limits(offsets, det, numerator)[2])
 
 
 def traced_verdicts(offsets, det, numerator):
@@ -434,23 +434,26 @@ def traced_verdicts(offsets, det, numerator):
     whether each is final (E,) bool. It is not where a root of D lies so near the contour of
     :func:`_cluster_centres` that its roots must be found one by one: there the caller takes
     :func:`verdicts_from_terms`."""
-    events = offsets.shape[0]
-    det = det.reshape(events, len(RADII), NODES)
-    numerator = numerator.reshape(events, len(RADII), NODES, -1)
-    centre, exact = _contour_centres(det[:, 0], jnp)
-    centre = centre * _radius(offsets[:, 0], jnp)
-    limits = [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre, jnp) for j in range(len(RADII))]
+    _, exact, limits = _centres_and_limits(offsets, det, numerator, jnp)
     return _verdict_codes(limits, jnp), exact
 
 
-def _centres_and_limits(offsets, det, numerator) -> tuple[np.ndarray, list[_Limits]]:
-    """t* - t_event [s] (E,) and the orders and C of each radius (widest first)."""
-    offsets = np.asarray(offsets, dtype=float)
-    events, radii = len(offsets), len(RADII)
-    det = np.asarray(det, dtype=float).reshape(events, radii, NODES)
-    numerator = np.asarray(numerator, dtype=float).reshape(events, radii, NODES, -1)
-    centre = _cluster_centres(det[:, 0]) * _radius(offsets[:, 0])  # from the widest radius
-    return centre, [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre) for j in range(radii)]
+def _centres_and_limits(offsets, det, numerator, xp=np):
+    """t* - t_event [s] (E,), whether each centre is exact (E,) and the orders and C of each
+    radius (widest first). With np the centres that are not exact are found root by root
+    (:func:`_cluster_centres`, all exact then); with jnp they are left for the caller."""
+    events, radii = offsets.shape[0], len(RADII)
+    if xp is np:
+        offsets, det, numerator = (np.asarray(a, dtype=float) for a in (offsets, det, numerator))
+    det = det.reshape(events, radii, NODES)
+    numerator = numerator.reshape(events, radii, NODES, -1)
+    # from the widest radius
+    if xp is np:
+        centre, exact = _cluster_centres(det[:, 0]), np.ones(events, bool)
+    else:
+        centre, exact = _contour_centres(det[:, 0], xp)
+    centre = centre * _radius(offsets[:, 0], xp)
+    return centre, exact, [_limits_at_radius(offsets[:, j], det[:, j], numerator[:, j], centre, xp) for j in range(radii)]
 
 
 VERDICTS = tuple(TorqueVerdict)
