@@ -1,5 +1,6 @@
 """Singularity events: location and classification on the paper's five-bar cases."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -33,6 +34,37 @@ def test_dual_self_motion_at_coincident_elbows(demo_run):
         assert np.linalg.norm(event.dtheta_a) <= 1e-6 * dx
         # both elbows at the origin: theta = (pi, 0) modulo 2 pi
         np.testing.assert_allclose(np.cos(event.theta_a), [-1.0, 1.0], atol=1e-9)
+
+
+_DRAW = np.random.default_rng(27)
+DUAL_CASES = [
+    (float(np.exp(_DRAW.uniform(np.log(1e-4), np.log(2e-2)))), float(_DRAW.uniform(-0.6, 0.6)), float(sign))
+    for sign in (1.0, -1.0, 1.0, -1.0)
+]
+
+
+@pytest.mark.parametrize("step, s0, b", DUAL_CASES, ids=[f"{c[0]:.1e}-{c[1]:+.2f}-{c[2]:+.0f}" for c in DUAL_CASES])
+def test_dual_self_motions_are_the_simple_zero_of_the_joint_share_rate(step, s0, b):
+    # det D_x f has a fourth-order zero at the coincident elbows: its rate's sign is decided by
+    # rounding over microseconds, so the event is placed at the simple zero of joint_share's rate.
+    # Whatever the step, start and direction: that zero, located on its own about the event, is
+    # the event's time; joint_share vanishes there; the turn of det D_x f is within microseconds.
+    scenario = load_scenario(bundled_scenario("demo"))
+    mech, path = scenario.mechanism, scenario.path
+    q0 = start_state(mech, path, s0, working_mode=[1, -1])
+    duration = min(3.0, 20_000 * step)
+    result = scpm.simulate(mech, path, scpm.NaturalMotion.create(b), q0, duration=duration, step=step)
+    dual = _of_kind(result, "dual_self_motion")
+    assert dual or duration < 3.0, "three seconds of the demo motion pass the coincident elbows"
+    times = np.array([e.t for e in dual])
+    lo = np.maximum(times - step, result.t[0])
+    hi = np.minimum(times + step, result.t[-1])
+    share_turn, at = result.sol.roots_and_values(lo, hi, np.full(len(times), 2), np.ones(len(times), bool))
+    np.testing.assert_allclose(share_turn, times, atol=1e-12, rtol=0)
+    assert np.all(at[:, 2] <= 1e-12) and np.all(np.abs(at[:, 0]) <= 1e-6)
+    np.testing.assert_array_equal(at, result.sol.describe(share_turn)["values"])
+    dk_turn = result.sol.roots(lo, hi, np.zeros(len(times), int), np.ones(len(times), bool))
+    assert np.all(np.abs(dk_turn - times) <= 1e-4)
 
 
 def test_trivial_self_motions_at_workspace_boundary_reverse_the_output(demo_run):
@@ -142,9 +174,9 @@ def test_a_crossing_of_the_samples_is_kept_where_the_dense_outputs_ends_share_a_
         def describe(self, runs, times):
             return result.sol.describe(times)
 
-        def roots(self, runs, lo, hi, which, derivative):
-            found = result.sol.roots(lo, hi, which, derivative)
-            return np.where(derivative, found, np.nan)
+        def roots_and_values(self, runs, lo, hi, which, derivative):
+            found, values = result.sol.roots_and_values(lo, hi, which, derivative)
+            return np.where(derivative, found, np.nan), values
 
     located = locate_events(RoundedEnds(), result.t[None], measures, np.array([len(result.t)]), np.array([False]), EventOptions())
     crossings = [e for e in result.events if e.contact == Contact.CROSSING]
@@ -156,10 +188,18 @@ def test_a_crossing_of_the_samples_is_kept_where_the_dense_outputs_ends_share_a_
         assert on_samples[near].any(), f"the crossing at {event.t:.6f} s is not placed on a sample"
 
 
+@jax.jit
+def _compiled_bits(measures, n_valid):
+    from scpm.sc.events import candidate_bits
+
+    return candidate_bits(measures, n_valid, 0.05, jnp)
+
+
 def test_candidates_screened_in_parts_equal_one_screen_of_all_samples(monkeypatch):
-    """Long runs are screened CANDIDATE_COLUMNS samples at a time (bounded temporaries): the
-    candidates, their order included, are those of one screen, over random measures with
-    zeros, several runs of different lengths and parts as short as one sample."""
+    """Long runs are screened CANDIDATE_COLUMNS samples at a time (bounded temporaries), a sweep's
+    chunk as bits on the device: the candidates, their order included, are those of one screen,
+    over random measures with zeros, several runs of different lengths and parts as short as one
+    sample."""
     from scpm.sc import events
 
     rng, found = np.random.default_rng(11), 0
@@ -174,5 +214,89 @@ def test_candidates_screened_in_parts_equal_one_screen_of_all_samples(monkeypatc
         parts = events._candidates(measures, n_valid, 0.05)
         for a, b in zip(whole, parts):
             assert a.dtype == b.dtype and np.array_equal(a, b), trial
+        # screened as bits, in NumPy or in a compiled program (the sweep's, on the device): the same;
+        # compiled once, for runs and samples padded to one shape (no candidate past n_valid)
+        padded = np.zeros((4, 300, 2))
+        padded[:runs, :samples] = measures
+        n_padded = np.concatenate([n_valid, np.zeros(4 - runs, int)])
+        for bits in (events.candidate_bits(measures, n_valid, 0.05), _compiled_bits(padded, n_padded)):
+            for a, b in zip(whole, events.candidates_from_bits(np.asarray(bits))):
+                assert np.array_equal(a, b), trial
         found += len(whole[0])
     assert found > 1000, "the measures have candidates to compare"
+
+
+def _merged_one_by_one(runs, times, sources, contacts, n_runs, window, stationary_ends):
+    """The merge rule read one zero at a time (the reference): per run in time order, a zero within
+    ``window`` of the last event kept is dropped, turning it into a DK+IK event if their sources differ."""
+    merged = [[] for _ in range(n_runs)]
+    for i in np.lexsort((times, runs)):
+        events = merged[runs[i]]
+        time, source, contact = times[i], sources[i], contacts[i]
+        if events and abs(time - events[-1][0]) <= window:
+            prev_time, prev_source, prev_contact = events[-1]
+            if prev_source != source:
+                events[-1] = (
+                    time if source == "ik" else prev_time,
+                    "dk+ik",
+                    prev_contact if prev_contact == contact else "crossing",
+                )
+            continue
+        events.append((time, source, contact))
+    for r, end in stationary_ends.items():
+        merged[r].append((end, "stationary", "approach"))
+    return [(r, *e) for r in range(n_runs) for e in sorted(merged[r], key=lambda e: e[0])]
+
+
+class _Placed:
+    """A dense output whose zero of measure j in [t_k, t_k+1] is at t_k + offset[run, k, j] (no turns)."""
+
+    def __init__(self, offset, step):
+        self.offset, self.step = offset, step
+
+    def roots_and_values(self, runs, lo, hi, which, derivative):
+        k = np.rint(np.asarray(lo) / self.step).astype(int)
+        found = np.where(which < 2, lo + self.offset[runs, k, np.minimum(which, 1)], np.nan)
+        return found, np.full((len(lo), 3), np.nan)
+
+    def describe(self, runs, times):
+        ones = np.ones((len(times), 3))
+        return {"normalized": ones, "values": ones}
+
+
+def test_zeros_of_both_determinants_within_the_window_merge_as_read_one_by_one():
+    # DK and IK zeros placed at random, many within the merge window (1e-9 s) of each other and
+    # across sample times, in chains of up to four; some runs end at a stationary point
+    from scpm.sc.events import CONTACTS, EVENT_SOURCES, EventOptions, locate_events
+
+    rng, window, step, samples = np.random.default_rng(8), 1e-9, 0.01, 60
+    options = EventOptions()
+    merges = chains = 0
+    for _ in range(40):
+        n_runs = int(rng.integers(1, 5))
+        t = np.arange(samples)[None, :] * step * np.ones((n_runs, 1))
+        flips = rng.random((n_runs, samples - 1, 2)) < 0.5  # a sign change of measure j in [k, k + 1]
+        signs = np.concatenate([np.ones((n_runs, 1, 2)), np.cumprod(np.where(flips, -1.0, 1.0), axis=1)], axis=1)
+        measures = signs * rng.uniform(0.5, 1.0, signs.shape)  # no small minima: crossings only
+        # each zero at a random point of its interval, or within 2 windows of either end
+        near_end = rng.choice([0, 1, 2], size=flips.shape, p=[0.2, 0.4, 0.4])  # 0: anywhere, 1: near k, 2: near k + 1
+        small = rng.uniform(0.0, 2.0 * window, flips.shape)
+        offset = np.select([near_end == 1, near_end == 2], [small, step - small], rng.uniform(0.0, step, flips.shape))
+        n_valid = np.full(n_runs, samples)
+        stationary = rng.random(n_runs) < 0.3
+
+        found = locate_events(_Placed(offset, step), t, measures, n_valid, stationary, options)
+        r, k, j = np.nonzero(flips)
+        times = t[r, k] + offset[r, k, j]
+        ends = {int(run): float(t[run, -1]) for run in np.nonzero(stationary)[0]}
+        expected = _merged_one_by_one(r, times, np.array(["dk", "ik"])[j], np.full(len(r), "crossing"), n_runs, window, ends)
+        got = [
+            (int(run), float(time), EVENT_SOURCES[s].value, CONTACTS[c].value)
+            for run, time, s, c in zip(found.runs, found.t, found.source, found.contact)
+        ]
+        assert got == [(run, float(time), s, c) for run, time, s, c in expected]
+        merges += sum(s == "dk+ik" for _, _, s, _ in got)
+        ordered = np.lexsort((times, r))
+        close = (np.diff(r[ordered]) == 0) & (np.diff(times[ordered]) <= window)
+        chains += int(np.count_nonzero(close[1:] & close[:-1]))  # three zeros or more within windows
+    assert merges >= 20 and chains >= 5, (merges, chains)

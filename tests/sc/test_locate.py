@@ -102,11 +102,12 @@ def test_roots_agree_with_bisection_on_random_brackets(trajectory):
     # where rounding decides the sign over microseconds, both are in that range
     np.testing.assert_allclose(found[located], reference[located], atol=1e-5, rtol=0)
 
-    # cost: two passes decide a bracket; a simple root takes one to three more (bisection: ~40)
+    # cost: two passes decide a bracket; a simple root takes one to three more (bisection: ~40),
+    # a value's root mostly one (the interpolant's estimate, whose Newton step ends the polish)
     assert np.all(passes[~located] == 2)
-    for kind in (sharp & ~derivative, sharp & derivative):
+    for kind, most in ((sharp & ~derivative, 3), (sharp & derivative, 5)):
         if kind.any():
-            assert np.median(passes[kind]) <= 5
+            assert np.median(passes[kind]) <= most
     assert np.max(passes[sharp]) <= 8
 
 

@@ -76,6 +76,13 @@ def _state_at(mech, path, law, window, first, last, t0, step, time, correction_i
     return project_to_closure(mech, path, q, correction_iterations)
 
 
+def _measures_one(mech, path, law, window, first, last, t0, step, time, correction_iterations):
+    """The event measures (3,) and their rates [1/s] at ``time`` on the dense output (what a root's passes need)."""
+    q = _state_at(mech, path, law, window, first, last, t0, step, time, correction_iterations)
+    dq = velocity(mech, path, law, q)
+    return jax.jvp(partial(event_measures, mech, path), (q,), (dq,))
+
+
 def _describe_one(mech, path, law, window, first, last, t0, step, time, correction_iterations):
     q = _state_at(mech, path, law, window, first, last, t0, step, time, correction_iterations)
     dq = velocity(mech, path, law, q)
@@ -98,22 +105,34 @@ def _describe_one(mech, path, law, window, first, last, t0, step, time, correcti
 def locate_one(
     mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, skip, correction_iterations
 ):
-    """:func:`bracketed_root` of measure ``which`` (or its rate) on the dense output, and the state at lo.
+    """:func:`bracketed_root` of measure ``which`` (or its rate) on the dense output (``locate``),
+    or the dense output's description at lo (not ``locate``).
 
     ``window``, ``first``, ``last``, ``t0`` and ``step`` are the samples of the query's
     trajectory as for :func:`_state_at`; lo, hi and ``time_tol`` in s. Returns the root
-    [s] (NaN where none is bracketed), the :func:`_describe_one` dict at lo and the passes.
+    [s] (NaN where none is bracketed; lo when describing), the :func:`_describe_one` dict
+    at lo (zeros when locating), the passes (one when describing), and the measures (3,)
+    at the root of a rate (``derivative``), by one more evaluation (NaN for the root of a
+    value, or where there is no root): a touching is an event only where its measure
+    reaches zero there.
     """
-    # jit-wrapped so that eval_shape and the loop body share one trace of the description
-    describe = jax.jit(
-        partial(_describe_one, mech, path, law, window, first, last, t0, step, correction_iterations=correction_iterations)
+    samples = (mech, path, law, window, first, last, t0, step)
+    measures = partial(_measures_one, *samples, correction_iterations=correction_iterations)
+
+    def evaluate(time):  # a pass needs the measure and its rate only, not the whole description
+        values, rates = measures(time)
+        return {}, values[which], rates[which]
+
+    describe = partial(_describe_one, *samples, correction_iterations=correction_iterations)
+    blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(describe, lo))
+    at_lo = jax.lax.cond(~locate & ~skip, lambda: describe(lo), lambda: blank)
+    root, _, passes = bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip | ~locate)
+    at_root = jax.lax.cond(
+        locate & derivative & jnp.isfinite(root),
+        lambda: measures(root)[0],
+        lambda: jnp.full(3, jnp.nan, root.dtype),
     )
-
-    def evaluate(time):
-        d = describe(time)
-        return d, d["values"][which], d["rates"][which]
-
-    return bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip)
+    return jnp.where(locate, root, lo), at_lo, jnp.where(locate, passes, 1), at_root
 
 
 # correction_iterations is an argument, not static: the torque verdicts' expansion states,
@@ -311,10 +330,21 @@ class DenseOutput:
 
     def roots_and_passes(self, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`roots`, and the evaluations of the dense output each root took (int, same shape)."""
+        found, passes, _ = self._roots(lo, hi, which, derivative)
+        return found, passes
+
+    def roots_and_values(self, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`roots`, and the event measures [dk_measure, ik_measure, joint_share] at
+        each root of a rate (``derivative``), shape (len(lo), 3); NaN in the rows of a
+        value's root and where there is no root."""
+        found, _, values = self._roots(lo, hi, which, derivative)
+        return found, values
+
+    def _roots(self, lo, hi, which, derivative):
         lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
-            return lo, np.zeros(0, int)
+            return lo, np.zeros(0, int), np.zeros((0, 3))
         if np.any(hi - lo > 2.0 * self.step * (1.0 + 1e-9)):
             raise ValueError("roots: brackets [lo, hi] must be at most two sample steps wide")
-        found, _, passes = self._run(lo, hi, which, derivative, True)
-        return found, passes
+        found, _, passes, values = self._run(lo, hi, which, derivative, True)
+        return found, passes, values

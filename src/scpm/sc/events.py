@@ -21,7 +21,8 @@ normalised by prod_i |row_i of D_q h| (elements in [-1, 1], see ``row_scale``):
 * ``dual_self_motion``: v0 != 0, all v_i = 0: the output moves, all active joints
   stand still. Then x' lies in Ker D_x f, so det D_x f = 0 too (Proposition 2). It is
   located where the active-joint velocity vanishes, a simple zero, rather than at the
-  zero of det D_x f, which can be of high order;
+  zero of det D_x f, which can be of high order (a touching of det D_x f is looked for
+  there first, so that its ill-conditioned turn is not polished in vain);
 * ``stationary_point``: n = 0;
 * ``dk_masked``: det D_x f = 0 with x' outside Ker D_x f: v0 != 0 and some v_i != 0;
 * ``ik_dk_simultaneous``: both determinants vanish and n != 0.
@@ -186,7 +187,7 @@ class RunsDenseOutput(Protocol):
 
     def describe(self, runs: np.ndarray, times: np.ndarray) -> dict[str, np.ndarray]: ...
 
-    def roots(self, runs: np.ndarray, lo, hi, which, derivative) -> np.ndarray: ...
+    def roots_and_values(self, runs: np.ndarray, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -199,18 +200,36 @@ class LocatedEvents:
         Run of each event.
     t : ndarray, shape (M,)
         Event times [s].
-    kind, source, contact : list, length M
-        :class:`EventKind`, :class:`EventSource` and :class:`Contact` of each event.
+    kind, source, contact : ndarray of int, shape (M,)
+        Each event's :class:`EventKind`, :class:`EventSource` and :class:`Contact`, as
+        indices into :data:`EVENT_KINDS`, :data:`EVENT_SOURCES` and :data:`CONTACTS`.
     described : dict of ndarray
         The dense output at each event (keys of :meth:`DenseOutput.describe`, leading size M).
     """
 
     runs: np.ndarray
     t: np.ndarray
-    kind: list[EventKind]
-    source: list[EventSource]
-    contact: list[Contact]
+    kind: np.ndarray
+    source: np.ndarray
+    contact: np.ndarray
     described: dict[str, np.ndarray]
+
+    @property
+    def is_dk(self) -> np.ndarray:
+        """Whether det D_x f vanishes at each event (:attr:`EventSource.is_dk`), bool (M,)."""
+        return (self.source == _DK) | (self.source == _DK_IK)
+
+
+EVENT_KINDS = tuple(EventKind)
+"""The kinds in the order of the codes of :attr:`LocatedEvents.kind`."""
+EVENT_SOURCES = tuple(EventSource)
+"""The sources in the order of the codes of :attr:`LocatedEvents.source`."""
+CONTACTS = tuple(Contact)
+"""The contacts in the order of the codes of :attr:`LocatedEvents.contact`."""
+_DK, _IK, _DK_IK, _STATIONARY = (
+    EVENT_SOURCES.index(s) for s in (EventSource.DK, EventSource.IK, EventSource.DK_IK, EventSource.STATIONARY)
+)
+_CROSSING, _TOUCHING, _APPROACH = (CONTACTS.index(c) for c in (Contact.CROSSING, Contact.TOUCHING, Contact.APPROACH))
 
 
 _MEASURES = (EventSource.DK, EventSource.IK)  # measure index 0 and 1 of the dense output
@@ -260,12 +279,23 @@ def _part_candidates(values: np.ndarray, start: int, stop: int, n_valid: np.ndar
     """(runs, samples k) of the crossings, touchings and exact zeros among the
     pairs and triples that begin at samples start .. stop - 1, from ``values`` = the
     measure at samples start .. (at most) stop + 1."""
-    k = start + np.arange(values.shape[1])[None, :]
-    sign = np.sign(values)
+    found = []
+    for mask, offset in zip(_candidate_masks(values, start, stop, n_valid, screen, np), (0, 1, 1)):
+        r, c = np.nonzero(mask)
+        found.append((r, start + c + offset))
+    return found
+
+
+def _candidate_masks(values, start: int, stop: int, n_valid, screen, xp):
+    """The crossing masks of the pairs (B, stop - start), and the touching and exact-zero masks
+    of the triples (B, at most stop - start), that begin at samples start .. stop - 1, from
+    ``values`` = the measure at samples start .. (at most) stop + 1; ``xp`` np or jnp."""
+    k = start + xp.arange(values.shape[1])[None, :]
+    sign = xp.sign(values)
     pairs = stop - start
     pair_ok = (k[:, :pairs] + 1) < n_valid[:, None]
     crossing = (sign[:, :pairs] * sign[:, 1 : pairs + 1] < 0) & pair_ok
-    mag = np.abs(values)
+    mag = xp.abs(values)
     inner = k[:, 1:-1]
     inner_ok = (inner >= 1) & (inner < n_valid[:, None] - 1)
     left, mid, right = mag[:, :-2], mag[:, 1:-1], mag[:, 2:]
@@ -273,34 +303,79 @@ def _part_candidates(values: np.ndarray, start: int, stop: int, n_valid: np.ndar
     same = (sign[:, :-2] == sign[:, 1:-1]) & (sign[:, 2:] == sign[:, 1:-1]) & (sign[:, 1:-1] != 0)
     touch = is_min & same & inner_ok
     exact = (sign[:, 1:-1] == 0) & inner_ok
-    found = []
-    for mask, offset in ((crossing, 0), (touch, 1), (exact, 1)):
-        r, c = np.nonzero(mask)
-        found.append((r, start + c + offset))
-    return found
+    return crossing, touch, exact
 
 
-def _merge(runs, times, sources, contacts, n_runs: int, window: float) -> list[list[tuple[float, EventSource, Contact]]]:
-    """Per run, the located zeros in time order, a DK and an IK zero within ``window`` [s] merged into one."""
-    merged: list[list[tuple[float, EventSource, Contact]]] = [[] for _ in range(n_runs)]
-    for i in np.lexsort((times, runs)):
-        events = merged[runs[i]]
-        time, source, contact = float(times[i]), sources[i], contacts[i]
-        if events and abs(time - events[-1][0]) <= window:
-            prev_time, prev_source, prev_contact = events[-1]
-            if prev_source != source:
-                keep_time = time if source == EventSource.IK else prev_time  # IK zeros are simple: locate there
-                events[-1] = (keep_time, EventSource.DK_IK, prev_contact if prev_contact == contact else Contact.CROSSING)
-            continue
-        events.append((time, source, contact))
-    return merged
+def candidate_bits(measures, n_valid, screen, xp=np):
+    """The candidates of :func:`locate_events` as bits, for a caller that screens the samples
+    where they are (``xp`` = jnp: in a compiled program, on the device).
+
+    ``measures`` (B, N, 2) and ``n_valid`` (B,) as for :func:`locate_events`. Returns uint8
+    (B, N - 1): bit 3 i + j of column c is set where measure i has a candidate of kind j
+    (a crossing of the pair c, c + 1; a touching or an exact zero at sample c + 1).
+    :func:`candidates_from_bits` reads them back.
+    """
+    columns = measures.shape[1]
+    bits = xp.zeros((measures.shape[0], columns - 1), xp.uint8)
+    for index in range(len(_MEASURES)):
+        masks = _candidate_masks(measures[:, :, index], 0, columns - 1, n_valid, screen, xp)
+        for slot, mask in enumerate(masks):
+            mask = xp.concatenate([mask, xp.zeros((mask.shape[0], columns - 1 - mask.shape[1]), bool)], axis=1)
+            bits = bits | (mask.astype(xp.uint8) << (3 * index + slot))
+    return bits
 
 
-def _classify(described: dict[str, np.ndarray], sources: list[EventSource], options: EventOptions) -> list[EventKind]:
-    """Paper section 2.2 and Proposition 2, on the normalised null vector at each event."""
+def candidates_from_bits(bits: np.ndarray):
+    """(run, sample k, measure index, touching) of the candidates in ``bits`` (:func:`candidate_bits`),
+    in the order of the screen of :func:`locate_events`."""
+    rows, columns = np.nonzero(bits)  # few: the bits are read where any is set
+    found = bits[rows, columns]
+    runs, ks, which, touching = [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0, int)], [np.zeros(0, bool)]
+    for (index, slot), is_touch in zip(itertools.product(range(len(_MEASURES)), range(3)), CANDIDATE_KINDS * len(_MEASURES)):
+        has = (found & np.uint8(1 << (3 * index + slot))) != 0
+        r, c = rows[has], columns[has]
+        runs.append(r)
+        ks.append(c + (slot > 0))
+        which.append(np.full(len(r), index))
+        touching.append(np.full(len(r), is_touch))
+    return tuple(np.concatenate(a) for a in (runs, ks, which, touching))
+
+
+def _merge(runs, times, sources, contacts, window: float):
+    """The located zeros in (run, time) order, a DK and an IK zero within ``window`` [s] of the
+    event kept before them merged into one; (runs, times, sources, contacts) arrays in, and out.
+
+    Read in time order, each zero is compared with the last event kept: within the window it
+    is dropped, merging into a DK+IK event if their sources differ (at the IK zero's time: IK
+    zeros are simple), else it is kept. Zeros whose gap to the one before exceeds the window
+    are never merged, so only runs of zeros closer than that are read one by one.
+    """
+    order = np.lexsort((times, runs))
+    runs, times, sources, contacts = runs[order], times[order], sources[order], contacts[order]
+    close = np.zeros(len(runs), bool)  # within the window of the zero before, in the same run
+    close[1:] = (runs[1:] == runs[:-1]) & (times[1:] - times[:-1] <= window)
+    keep = np.ones(len(runs), bool)
+    last = 0
+    for i in np.nonzero(close)[0].tolist():
+        if not close[i - 1]:
+            last = i - 1  # the first zero of a close run is kept as it is
+        if abs(times[i] - times[last]) <= window:
+            if sources[last] != sources[i]:
+                times[last] = times[i] if sources[i] == _IK else times[last]
+                contacts[last] = contacts[last] if contacts[last] == contacts[i] else _CROSSING
+                sources[last] = _DK_IK
+            keep[i] = False
+        else:
+            last = i
+    return runs[keep], times[keep], sources[keep], contacts[keep]
+
+
+def _classify(described: dict[str, np.ndarray], sources: np.ndarray, options: EventOptions) -> np.ndarray:
+    """Paper section 2.2 and Proposition 2, on the normalised null vector at each event; codes
+    into :data:`EVENT_KINDS`."""
     nu, values = described["normalized"], described["values"]
-    dk = np.array([s.is_dk for s in sources])
-    ik = np.array([s in (EventSource.IK, EventSource.DK_IK) for s in sources])
+    dk = (sources == _DK) | (sources == _DK_IK)
+    ik = (sources == _IK) | (sources == _DK_IK)
     zero = np.abs(nu) <= options.zero_tol
     dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | dk
     ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | ik
@@ -310,10 +385,14 @@ def _classify(described: dict[str, np.ndarray], sources: list[EventSource], opti
         (ik_singular, EventKind.TRIVIAL_SELF_MOTION),
         (np.all(zero[:, 1:], axis=1), EventKind.DUAL_SELF_MOTION),
     ]
-    order = list(EventKind)
     # the first condition that holds decides, as an if-elif chain would
-    index = np.select([c for c, _ in choices], [order.index(k) for _, k in choices], order.index(EventKind.DK_MASKED))
-    return [order[i] for i in index]
+    return np.select([c for c, _ in choices], [EVENT_KINDS.index(k) for _, k in choices], EVENT_KINDS.index(EventKind.DK_MASKED))
+
+
+DUAL_SCREEN = 0.25
+"""joint_share at the samples about a touching of det D_x f below which :func:`locate_events`
+looks for a dual self-motion there first (it vanishes quadratically in time at one: at the
+demo's, below 2e-3 at the nearest sample, against 0.67 at its other touchings)."""
 
 
 def locate_events(
@@ -323,6 +402,7 @@ def locate_events(
     n_valid: np.ndarray,
     stationary: np.ndarray,
     options: EventOptions,
+    candidates: tuple[np.ndarray, ...] | None = None,
 ) -> LocatedEvents:
     """Locate and classify the singularity events of one or many sampled runs.
 
@@ -332,21 +412,49 @@ def locate_events(
         The runs' dense output.
     t : ndarray, shape (B, N)
         Sample times of each run [s], uniformly spaced; rows past ``n_valid`` are ignored.
-    measures : ndarray, shape (B, N, 2)
-        ``dk_measure`` and ``ik_measure`` at the samples.
+    measures : ndarray, shape (B, N, 2) or (B, N, 3)
+        ``dk_measure`` and ``ik_measure`` at the samples, and ``joint_share`` if known
+        (:func:`scpm.sc.dense.event_measures`): then a touching of det D_x f is looked for
+        as a dual self-motion first only where joint_share is below :data:`DUAL_SCREEN`
+        at a sample of its bracket, which spares the others a search (the events are the
+        same either way).
     n_valid : ndarray of int, shape (B,)
         Valid samples of each run.
     stationary : ndarray of bool, shape (B,)
         Runs that ended at the approach to a stationary point (an event at their last sample).
+    candidates : tuple of ndarray, optional
+        The samples' candidates, if screened already (:func:`candidates_from_bits`).
     """
-    n_runs = len(n_valid)
-    runs, ks, which, touching = _candidates(measures, n_valid, options.screen)
+    if candidates is None:
+        candidates = _candidates(measures, n_valid, options.screen)
+    runs, ks, which, touching = candidates
     enough = n_valid[runs] >= 3
     runs, ks, which, touching = runs[enough], ks[enough], which[enough], touching[enough]
     last = n_valid - 1
     lo = t[runs, ks - touching]
     hi = t[runs, np.minimum(ks + 1, last[runs])]
-    times = dense.roots(runs, lo, hi, which, touching)
+    times = np.full(len(runs), np.nan)
+    reached = np.full(len(runs), np.nan)  # |measure| at the root of a touching's rate
+
+    # A dual self-motion is where the active joints stand still: a simple zero of the rate of
+    # joint_share, located far more sharply than the zero of det D_x f there, which can be of
+    # high order (fourth at the five-bar's coincident elbows: rounding then decides its rate's
+    # sign over microseconds, and polishing it takes tens of passes). So a touching of det D_x f
+    # is first looked for there; the others are located on their own measure.
+    dual = np.zeros(len(runs), bool)
+    first = np.nonzero((which == 0) & touching)[0]
+    if measures.shape[2] > 2 and first.size:
+        k = ks[first]
+        share = np.min([measures[runs[first], np.clip(k + d, 0, last[runs[first]]), 2] for d in (-1, 0, 1)], axis=0)
+        first = first[np.asarray(share) <= DUAL_SCREEN]
+    if first.size:
+        near, at = dense.roots_and_values(runs[first], lo[first], hi[first], np.full(first.size, 2), np.ones(first.size, bool))
+        still = np.isfinite(near) & (at[:, 2] <= options.zero_tol**2) & (np.abs(at[:, 0]) <= options.singular_tol)
+        dual[first[still]] = True
+        times[first[still]] = near[still]
+    rest = np.nonzero(~dual)[0]
+    times[rest], at = dense.roots_and_values(runs[rest], lo[rest], hi[rest], which[rest], touching[rest])
+    reached[rest] = np.abs(at[np.arange(rest.size), which[rest]])
     # A crossing candidate is a sign change of the samples' measure (or a sample at zero). Where the
     # dense output's values at the two ends share one sign all the same, both are round-off (at a
     # high-order zero of det D_x f, e.g. the five-bar's coincident elbows), whose signs two programs
@@ -357,51 +465,43 @@ def locate_events(
         near_lo = np.abs(measures[runs[lost], (ks - touching)[lost], which[lost]])
         near_hi = np.abs(measures[runs[lost], np.minimum(ks + 1, last[runs])[lost], which[lost]])
         times[lost] = np.where(near_lo <= near_hi, lo[lost], hi[lost])
-    keep = np.isfinite(times)
-    located = np.nonzero(keep)[0]
-    if located.size:
-        # A touching is an extremum of the determinant: an event only where it reaches zero.
-        at = dense.describe(runs[located], times[located])["values"][np.arange(located.size), which[located]]
-        keep[located[touching[located] & (np.abs(at) > options.singular_tol)]] = False
-    runs, times, which, touching = runs[keep], times[keep], which[keep], touching[keep]
+    # A touching is an extremum of the determinant: an event only where it reaches zero.
+    keep = np.isfinite(times) & ~(touching & ~dual & (reached > options.singular_tol))
+    runs, times, which, touching, dual = runs[keep], times[keep], which[keep], touching[keep], dual[keep]
 
-    # A dual self-motion is where the active joints stand still: a simple zero of
-    # joint_share, located far more sharply than a high-order zero of det D_x f.
-    dk = np.nonzero(which == 0)[0]
+    # The other zeros of det D_x f: a dual self-motion too where joint_share reaches zero within a step.
+    dk = np.nonzero((which == 0) & ~dual)[0]
     if dk.size:
         r, centre = runs[dk], times[dk]
         step = t[r, 1] - t[r, 0]
-        near = dense.roots(
+        near, at = dense.roots_and_values(
             r,
             np.maximum(t[r, 0], centre - step),
             np.minimum(t[r, last[r]], centre + step),
             np.full(dk.size, 2),
             np.ones(dk.size, bool),
         )
-        ok = np.isfinite(near)
-        if ok.any():
-            share = dense.describe(r[ok], near[ok])["values"][:, 2]
-            moved = share <= options.zero_tol**2
-            times[dk[ok][moved]] = near[ok][moved]
+        moved = np.isfinite(near) & (at[:, 2] <= options.zero_tol**2)
+        times[dk[moved]] = near[moved]
 
-    sources = [_MEASURES[w] for w in which]
-    contacts = [Contact.TOUCHING if touch else Contact.CROSSING for touch in touching]
-    merged = _merge(runs, times, sources, contacts, n_runs, max(1e3 * options.time_tol, 1e-9))
-    for r in np.nonzero(stationary)[0]:
-        merged[r].append((float(t[r, last[r]]), EventSource.STATIONARY, Contact.APPROACH))
-    for events in merged:
-        events.sort(key=lambda e: e[0])
-    flat_runs = np.array([r for r in range(n_runs) for _ in merged[r]], dtype=int)
-    flat = [e for events in merged for e in events]
-    if not flat:
-        return LocatedEvents(flat_runs, np.zeros(0), [], [], [], {})
-    described = dense.describe(flat_runs, np.array([e[0] for e in flat]))
+    sources = np.asarray([EVENT_SOURCES.index(m) for m in _MEASURES])[which]
+    contacts = np.where(touching, _TOUCHING, _CROSSING)
+    runs, times, sources, contacts = _merge(runs, times, sources, contacts, max(1e3 * options.time_tol, 1e-9))
+    ends = np.nonzero(stationary)[0]
+    runs, times = np.concatenate([runs, ends]), np.concatenate([times, t[ends, last[ends]]])
+    sources = np.concatenate([sources, np.full(ends.size, _STATIONARY)])
+    contacts = np.concatenate([contacts, np.full(ends.size, _APPROACH)])
+    order = np.lexsort((times, runs))  # stable: at one time, the zero before the end's approach
+    runs, times, sources, contacts = runs[order], times[order], sources[order], contacts[order]
+    if not runs.size:
+        return LocatedEvents(runs, times, np.zeros(0, int), sources, contacts, {})
+    described = dense.describe(runs, times)
     return LocatedEvents(
-        runs=flat_runs,
-        t=np.array([e[0] for e in flat]),
-        kind=_classify(described, [e[1] for e in flat], options),
-        source=[e[1] for e in flat],
-        contact=[e[2] for e in flat],
+        runs=runs,
+        t=times,
+        kind=_classify(described, sources, options),
+        source=sources,
+        contact=contacts,
         described=described,
     )
 
@@ -415,8 +515,8 @@ class _OneRun:
     def describe(self, runs, times):
         return self.dense.describe(times)
 
-    def roots(self, runs, lo, hi, which, derivative):
-        return self.dense.roots(lo, hi, which, derivative)
+    def roots_and_values(self, runs, lo, hi, which, derivative):
+        return self.dense.roots_and_values(lo, hi, which, derivative)
 
 
 def find_events(
@@ -467,9 +567,9 @@ def find_events(
         Event(
             t=float(found.t[i]),
             s=float(d["q"][i, 0]),
-            kind=found.kind[i],
-            source=found.source[i],
-            contact=found.contact[i],
+            kind=EVENT_KINDS[found.kind[i]],
+            source=EVENT_SOURCES[found.source[i]],
+            contact=CONTACTS[found.contact[i]],
             x=d["x"][i].copy(),
             theta_a=d["q"][i, 1:].copy(),
             null_vector=d["null"][i].copy(),

@@ -145,8 +145,8 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
         # When to stop (m: the root's multiplicity, where Newton converges linearly and
         # leaves an error of about (m - 1) d after a step of size d):
         # - Newton on a value: a step below tol / 2 that is a quarter of the Newton step
-        #   before it or less (superlinear: error below d / 3), or below tol / 16 (error
-        #   below tol / 4 for m <= 5);
+        #   before it or less (superlinear: error below d / 3), a step whose quadratic error
+        #   estimate is below tol / 64 (below), or below tol / 16 (error below tol / 4 for m <= 5);
         # - secant on a rate: a step below tol / 2 whose slope agrees with the one before it
         #   to 10 % (where the slope keeps falling, at a multiple root, a slope between
         #   distant points overestimates the slope at the point and the step underestimates
@@ -155,7 +155,11 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
         # - a bracket below tol / 2.
         polishing = s["newton"] & (jnp.abs(step) <= 0.5 * time_tol)
         superlinear = polishing & (jnp.abs(step) <= 0.25 * s["dx"])
-        newton_done = superlinear | (jnp.abs(step) <= time_tol / 16.0)
+        # quadratic: the error after the step, |f'' / (2 f')| step^2 near a simple root (f'' the
+        # interpolant's), below tol / 64; at a root of multiplicity m <= 8 the estimate is low by
+        # 2 m at most, and near one f' vanishes faster than the interpolant's f''
+        quadratic = jnp.abs(curvature) * step**2 <= jnp.abs(rate) * time_tol / 32.0
+        newton_done = superlinear | quadratic | (jnp.abs(step) <= time_tol / 16.0)
         steady = polishing & (jnp.abs(slope - s["slope"]) <= 0.1 * jnp.abs(slope))
         close = (jnp.abs(step) <= time_tol / 32.0) & (jnp.abs(x - s["x_prev"]) <= 0.25 * time_tol)
         converged = (take & jnp.where(derivative, steady | close, newton_done)) | (b - a <= 0.5 * time_tol)

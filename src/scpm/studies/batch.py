@@ -12,7 +12,8 @@ compiled program over the stacked pytrees of the runs:
    torques of (17)-(20) at every sample, reduced to the run's peak |tau|, min/max
    cond and max residual inside the program;
 2. the events of all runs located and classified together by
-   :func:`scpm.sc.events.locate_events`, the implementation ``find_events`` uses, on a
+   :func:`scpm.sc.events.locate_events`, the implementation ``find_events`` uses (the
+   samples screened for candidates on the device, :func:`scpm.sc.events.candidate_bits`), on a
    dense output of many runs (the same compiled root finder, ``scpm.sc.dense.locate_one``,
    mapped over candidates by ``scpm.sc.roots.over_queries``, each with its run's model
    and a window of its samples);
@@ -49,7 +50,7 @@ from scpm.dynamics.singular_limit import (
 )
 from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
-from scpm.sc.events import EventKind, EventOptions, LocatedEvents, locate_events
+from scpm.sc.events import EventKind, EventOptions, LocatedEvents, candidate_bits, candidates_from_bits, locate_events
 from scpm.sc.integrator import Status, integrate_sampled
 from scpm.sc.nullspace import closure, output_jacobian
 from scpm.sc.roots import over_queries
@@ -212,7 +213,7 @@ class _Dense:
         columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
         columns.append(np.arange(len(columns[0])))
         if not len(columns[0]):
-            return np.zeros(0), None, np.zeros(0, int)
+            return np.zeros(0), None, np.zeros(0, int), np.zeros((0, 3))
         return in_chunks(partial(self._run_block, locate=locate), *columns, sizes=(BLOCK,))
 
     def _run_block(self, runs, lo, hi, which, derivative, row, *, locate: bool):
@@ -245,11 +246,20 @@ class _Dense:
 
     def roots_and_passes(self, runs, lo, hi, which, derivative):
         """:meth:`roots`, and the evaluations of the dense output each root took."""
+        found, passes, _ = self._roots(runs, lo, hi, which, derivative)
+        return found, passes
+
+    def roots_and_values(self, runs, lo, hi, which, derivative):
+        """As ``DenseOutput.roots_and_values``: the roots, and the measures (M, 3) at the roots of rates."""
+        found, _, values = self._roots(runs, lo, hi, which, derivative)
+        return found, values
+
+    def _roots(self, runs, lo, hi, which, derivative):
         runs, lo, hi = np.asarray(runs), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
-            return lo, np.zeros(0, int)
-        found, _, passes = self._run(runs, lo, hi, np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool), True)
-        return found, passes
+            return lo, np.zeros(0, int), np.zeros((0, 3))
+        found, _, passes, values = self._run(runs, lo, hi, np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool), True)
+        return found, passes, values
 
 
 @dataclasses.dataclass(frozen=True)
@@ -271,8 +281,7 @@ class ChunkEvents:
 
     def kind_counts(self, n_runs: int) -> np.ndarray:
         """Events of each kind per run, shape (n_runs, len(KINDS)), columns in :data:`KINDS` order."""
-        kinds = np.array([KINDS.index(kind.value) for kind in self.located.kind], dtype=int)
-        return _counts(self.located.runs, kinds, n_runs, len(KINDS))
+        return _counts(self.located.runs, self.located.kind, n_runs, len(KINDS))
 
     def verdict_counts(self, n_runs: int) -> np.ndarray:
         """Events of each torque verdict per run, shape (n_runs, len(VERDICTS))."""
@@ -284,17 +293,33 @@ def _counts(runs: np.ndarray, codes: np.ndarray, n_runs: int, n_codes: int) -> n
     return np.bincount(runs * n_codes + codes, minlength=n_runs * n_codes).reshape(n_runs, n_codes)
 
 
+@cached_jit
+def _screen(measures, n_valid, screen):
+    """:func:`scpm.sc.events.candidate_bits` of a chunk's samples, on the device: measures
+    (B', N, 3) of B' >= B runs, n_valid (B,); bits (B, N - 1)."""
+    count = n_valid.shape[0]
+    return candidate_bits(measures[:count, :, :2], n_valid, screen, jnp)
+
+
 def chunk_events(models, q, measures, n_valid, status, step, structure: Structure, params=None) -> ChunkEvents:
     """Events and torque verdicts of every run of a simulated chunk, by ``locate_events`` and
-    ``verdicts_from_terms`` (the single run's rules, for all runs at once)."""
+    ``verdicts_from_terms`` (the single run's rules, for all runs at once).
+
+    ``q`` (B', N, n+1) and ``measures`` (B', N, 3) are the samples of B' >= B runs, on the
+    device, where the candidates are screened and the events' programs read their windows;
+    ``n_valid``, ``status`` and ``step`` (B,) those of the first B runs, the chunk's."""
     dense = _Dense(
         models, q, n_valid, step, structure.correction_iterations, structure.event_options.time_tol, structure.batching
     )
+    options = structure.event_options
+    bits = _screen(measures, n_valid, options.screen)
+    measures = np.asarray(measures)[: len(n_valid)]  # read at a few samples: on the host
     t = np.arange(measures.shape[1])[None, :] * step[:, None]
-    found = locate_events(dense, t, measures[:, :, :2], n_valid, status == Status.STATIONARY_POINT, structure.event_options)
+    stationary = status == Status.STATIONARY_POINT
+    found = locate_events(dense, t, measures, n_valid, stationary, options, candidates=candidates_from_bits(np.asarray(bits)))
     verdicts = np.full(len(found.runs), -1)
     if params is not None:
-        dk = np.asarray([i for i, s in enumerate(found.source) if s.is_dk], dtype=int)
+        dk = np.nonzero(found.is_dk)[0]
         verdicts[dk] = _verdicts(dense, params, found, dk)
     return ChunkEvents(found, verdicts)
 

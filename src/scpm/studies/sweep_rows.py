@@ -170,9 +170,9 @@ def summary_rows_later(runs: list[SweepRun], q0: np.ndarray, run_ids: list[int],
     models, dynamics, step, pending = _simulate_padded(runs, q0, structure, size)
 
     def rows() -> list[dict]:
-        out = {k: np.asarray(v)[: len(runs)] for k, v in pending.items() if k != "q"}
-        # the samples stay on the device, where the events' programs read their windows
-        events = chunk_events(models, pending["q"], out["measures"], out["n_valid"], out["status"], step, structure, dynamics)
+        out = {k: np.asarray(v)[: len(runs)] for k, v in pending.items() if k not in ("q", "measures")}
+        # the samples stay on the device, where the events' programs screen them and read their windows
+        events = chunk_events(models, pending["q"], pending["measures"], out["n_valid"], out["status"], step, structure, dynamics)
         kinds, verdicts = events.kind_counts(len(runs)), events.verdict_counts(len(runs))
         return [
             _summary_row(run, out, i, kinds[i], verdicts[i], step[i], structure.with_dynamics, runs[i].mechanism.effort_units)
