@@ -42,6 +42,8 @@ class RunSetup:
     def __init__(self, base: dict):
         self.base = base
         self.cache: dict = {}
+        # most runs vary a few keys: the other tables are the base's, and so are their keys
+        self.base_keys = {s: _key(base[s]) for s in SECTIONS if s in base}
 
     def _cached(self, key, build: Callable[[], Any]):
         if key not in self.cache:
@@ -57,28 +59,34 @@ class RunSetup:
         return value
 
     def __call__(self, overrides: dict) -> SweepRun:
-        tables = {s: copy.copy(self.base[s]) for s in SECTIONS if s in self.base}
-        for key, value in overrides.items():
-            section, name = key.split(".")
-            tables.setdefault(section, {})[name] = value
+        tables = {s: self.base[s] for s in SECTIONS if s in self.base}
+        varied = set()
+        for field, value in overrides.items():
+            section, name = field.split(".")
+            if section not in varied:
+                tables[section] = copy.copy(tables.get(section, {}))
+                varied.add(section)
+            tables[section][name] = value
         for section in ("mechanism", "path", "start", "motion"):
             if not isinstance(tables.get(section), dict):
                 raise ScenarioError(f"{section}: missing table [{section}]")
-        mech_key = _key(tables["mechanism"])
+
+        def key(section):
+            return _key(tables.get(section)) if section in varied else self.base_keys.get(section, "null")
+
+        mech_key = key("mechanism")
         mechanism = self._cached(
             ("mechanism", mech_key), lambda: build_section("mechanism", tables["mechanism"], MECHANISM_KINDS)
         )
-        path = self._cached(("path", _key(tables["path"])), lambda: build_section("path", tables["path"], PATHS))
+        path = self._cached(("path", key("path")), lambda: build_section("path", tables["path"], PATHS))
         if path.dim != mechanism.n:
             raise ScenarioError(f"path: a {path.dim}-D path for a mechanism with {mechanism.n} output coordinates")
-        law, options = self._cached(
-            ("motion", mech_key, _key(tables["motion"])), lambda: motion_from_table(tables["motion"], mechanism)
-        )
+        law, options = self._cached(("motion", mech_key, key("motion")), lambda: motion_from_table(tables["motion"], mechanism))
         events = tables.get("events", {})
-        event_options = self._cached(("events", _key(events)), lambda: _event_options(events))
+        event_options = self._cached(("events", key("events")), lambda: _event_options(events))
         dyn_table = tables.get("dynamics")
         dynamics, derivatives = self._cached(
-            ("dynamics", mech_key, _key(dyn_table)), lambda: dynamics_from_table(dyn_table, mechanism)
+            ("dynamics", mech_key, key("dynamics")), lambda: dynamics_from_table(dyn_table, mechanism)
         )
         if dynamics is not None and derivatives != "exact":
             raise ScenarioError("dynamics.derivatives: sweeps compute torques with exact derivatives only")
