@@ -3,6 +3,8 @@ starts follow the same rule; a leg-length robot needs no working mode."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import numpy.testing as npt
 import pytest
@@ -72,3 +74,35 @@ def test_sweep_starts_follow_the_same_rule(rpr):
     assert errors[1] is None and errors[2] is None
     npt.assert_array_equal(q0[1, 1:], rho)
     npt.assert_array_equal(q0[2, 1:], rho)
+
+
+def test_sweep_starts_sharing_a_rule_start_at_once_as_one_by_one():
+    # the runs of a sweep mostly share theta_a or working_mode: started as a group, each start
+    # is what it is alone, and one that fails (out of reach, no such angle) fails alone
+    mech, path = FiveBar.create(a=(1.0, 1.0), l=(1.0, 1.0), m=(1.0, 1.0)), LinePath.create([0.0, 1.0], [1.0, 0.0])
+    structure = Structure(
+        n_steps=1, correction_iterations=1, stop_at_stationary=True, event_options=EventOptions(), with_dynamics=False
+    )
+    common = dict(mechanism=mech, path=path, law=NaturalMotion.create(1.0), dynamics=None, step=0.01, structure=structure)
+    rng = np.random.default_rng(5)
+    good = rng.uniform(-0.69, 0.69, 12)
+    some_out = good.copy()
+    some_out[[3, 8]] = [-1.5, 1.4]  # out of reach of a sub-chain
+    theta = start_state(mech, path, 0.1, working_mode=[1, -1])[1:]
+    rules = ({"working_mode": np.array([1, -1])}, {"working_mode": np.array([-1, 1])}, {"theta_a": theta + 2.0 * np.pi})
+    for rule, starts in itertools.product(rules, (good, some_out)):
+        runs = [SweepRun(**common, s=float(s), **rule) for s in starts]
+        q0, errors = start_states(runs)
+        for run, start, error in zip(runs, q0, errors):
+            try:
+                alone = start_state(mech, path, run.s, theta_a=run.theta_a, working_mode=run.working_mode)
+            except StartStateError as exc:
+                assert error is not None and str(error) == str(exc) and not start.any()
+                continue
+            assert error is None
+            npt.assert_array_equal(start, alone)
+        failed = sum(e is not None for e in errors)
+        if "theta_a" in rule:
+            assert failed >= 10
+        else:
+            assert failed == (2 if starts is some_out else 0)

@@ -74,23 +74,26 @@ class RunSetup:
         def key(section):
             return _key(tables.get(section)) if section in varied else self.base_keys.get(section, "null")
 
-        mech_key = key("mechanism")
+        keys = tuple(key(section) for section in ("mechanism", "path", "motion", "events", "dynamics"))
+        # runs that differ in their start only share all of it: one look-up, not one per table
+        model = self._cached(("model", keys), lambda: self._model(tables, *keys))
+        return SweepRun(**model, **_start(tables["start"], model["mechanism"]))
+
+    def _model(self, tables: dict, mech_key: str, path_key: str, motion_key: str, events_key: str, dyn_key: str) -> dict:
+        """A run's fields but its start, from its tables and their keys; each model object built once."""
         mechanism = self._cached(
             ("mechanism", mech_key), lambda: build_section("mechanism", tables["mechanism"], MECHANISM_KINDS)
         )
-        path = self._cached(("path", key("path")), lambda: build_section("path", tables["path"], PATHS))
+        path = self._cached(("path", path_key), lambda: build_section("path", tables["path"], PATHS))
         if path.dim != mechanism.n:
             raise ScenarioError(f"path: a {path.dim}-D path for a mechanism with {mechanism.n} output coordinates")
-        law, options = self._cached(("motion", mech_key, key("motion")), lambda: motion_from_table(tables["motion"], mechanism))
+        law, options = self._cached(("motion", mech_key, motion_key), lambda: motion_from_table(tables["motion"], mechanism))
         events = tables.get("events", {})
-        event_options = self._cached(("events", key("events")), lambda: _event_options(events))
+        event_options = self._cached(("events", events_key), lambda: _event_options(events))
         dyn_table = tables.get("dynamics")
-        dynamics, derivatives = self._cached(
-            ("dynamics", mech_key, key("dynamics")), lambda: dynamics_from_table(dyn_table, mechanism)
-        )
+        dynamics, derivatives = self._cached(("dynamics", mech_key, dyn_key), lambda: dynamics_from_table(dyn_table, mechanism))
         if dynamics is not None and derivatives != "exact":
             raise ScenarioError("dynamics.derivatives: sweeps compute torques with exact derivatives only")
-        start = _start(tables["start"], mechanism)
         structure = Structure(
             n_steps=max(1, int(round(options["duration"] / options["step"]))),
             correction_iterations=options["correction_iterations"],
@@ -98,9 +101,14 @@ class RunSetup:
             event_options=event_options,
             with_dynamics=dynamics is not None,
         )
-        return SweepRun(
-            mechanism=mechanism, path=path, law=law, dynamics=dynamics, step=options["step"], structure=structure, **start
-        )
+        return {
+            "mechanism": mechanism,
+            "path": path,
+            "law": law,
+            "dynamics": dynamics,
+            "step": options["step"],
+            "structure": structure,
+        }
 
 
 def _event_options(events) -> EventOptions:

@@ -71,11 +71,13 @@ def start_angles(x, margin, branch_plus, branch_minus, *, s: float, theta_a=None
 
     The acceptance rule of :func:`start_state`, for callers that compute the branches
     of many starts at once (``jax.vmap(inverse_kinematics_branches)``) and pass each
-    start's slice here.
+    start's slice here, or a batch of starts that share ``theta_a`` or ``working_mode``:
+    a batch's angles have shape (B, n), and it raises where any of its starts fails (its
+    message names one of them; call it per start for each one's error).
 
     Parameters
     ----------
-    x, margin, branch_plus, branch_minus : ndarray, shape (n,)
+    x, margin, branch_plus, branch_minus : ndarray, shape (n,) or (B, n)
         x = g(s) [m], the reach margins and both IK branches [rad or m] at the start.
     s : float
         Path parameter of the start (named in the messages).
@@ -90,8 +92,8 @@ def start_angles(x, margin, branch_plus, branch_minus, *, s: float, theta_a=None
     StartStateError
         x out of reach, or coordinates / modes that match no solution.
     """
-    n = np.shape(branch_plus)[0]
-    for leg in np.nonzero(~(margin >= 0))[0]:
+    n = np.shape(branch_plus)[-1]
+    for leg in np.nonzero(~(margin >= 0))[-1]:
         raise StartStateError(
             "s",
             f"output point x = {x.round(6).tolist()} is out of reach of sub-chain {leg + 1}: no inverse-kinematics solution",
@@ -124,12 +126,13 @@ def start_angles(x, margin, branch_plus, branch_minus, *, s: float, theta_a=None
     gaps = [np.abs(o) for o in offsets]
     nearer = gaps[0] <= gaps[1]
     theta = np.where(nearer, branch_plus, branch_minus)
-    for leg in np.nonzero(np.minimum(*gaps) > ANGLE_MATCH)[0]:
+    for leg in np.nonzero(np.minimum(*gaps) > ANGLE_MATCH)[-1]:
         what = "angle" if angular[leg] else "length" if units[leg] == "m" else "coordinate"
+        nearest = theta[..., leg].flat[0]
         raise StartStateError(
             "theta_a",
             f"{what} {wanted[leg]:.6g} {units[leg]} of sub-chain {leg + 1} is no inverse-kinematics solution "
-            f"at s = {s} (nearest: {theta[leg]:.6g} {units[leg]})",
+            f"at s = {s} (nearest: {nearest:.6g} {units[leg]})",
         )
     # An angle keeps the caller's turn (the solution plus the multiple of 2 pi nearest theta_a);
     # a length is the solution itself.

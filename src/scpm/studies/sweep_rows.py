@@ -131,23 +131,39 @@ def start_states(runs: list[SweepRun]) -> tuple[np.ndarray, list[StartStateError
     )
     x, margin, branch_plus, branch_minus = (np.asarray(v) for v in branches)
     q0 = np.zeros((len(runs), branch_plus.shape[1] + 1))
+    q0[:, 0] = s
     errors: list[StartStateError | None] = [None] * len(runs)
+    # the runs of a sweep mostly share their start's rule (theta_a or working_mode): a group
+    # that shares it is started at once, one by one only where one of them fails
+    groups: dict[tuple, list[int]] = {}
     for i, run in enumerate(runs):
+        rule = tuple(None if v is None else tuple(np.ravel(v).tolist()) for v in (run.theta_a, run.working_mode))
+        groups.setdefault((rule, run.mechanism.actuator_units), []).append(i)
+
+    def start(index, run):
+        return start_angles(
+            x[index],
+            margin[index],
+            branch_plus[index],
+            branch_minus[index],
+            s=run.s,
+            theta_a=run.theta_a,
+            working_mode=run.working_mode,
+            units=run.mechanism.actuator_units,
+        )
+
+    for members in groups.values():
         try:
-            theta = start_angles(
-                x[i],
-                margin[i],
-                branch_plus[i],
-                branch_minus[i],
-                s=run.s,
-                theta_a=run.theta_a,
-                working_mode=run.working_mode,
-                units=run.mechanism.actuator_units,
-            )
-        except StartStateError as exc:
-            errors[i] = exc
+            q0[members, 1:] = start(members, runs[members[0]])
             continue
-        q0[i] = np.concatenate([[run.s], theta])
+        except StartStateError:
+            pass
+        for i in members:
+            try:
+                q0[i, 1:] = start(i, runs[i])
+            except StartStateError as exc:
+                errors[i] = exc
+                q0[i] = 0.0
     return q0, errors
 
 
