@@ -14,9 +14,12 @@ chunks of ``--chunk`` runs; timed after compilation, per chunk:
 * end to end: ``compute_chunks`` with ``--workers`` threads, as ``scpm sweep --workers``
   runs them (set-up of the runs from the sweep file included).
 
-The last line is the ceiling of any sweep built from scpm's compiled kernels: two cores
-at one lane-step each per (RK4 step + one torque solve), both timed in the same run on
-one trajectory, with perfect scaling and free measures and events. (Batching several
+The ceiling is that of any sweep built from scpm's compiled kernels: two cores at one
+lane-step each per (RK4 step + one torque solve), both timed on one trajectory (the
+torques over its 1e5 states, as ``benchmarks/torques.py`` times them), with perfect
+scaling and free measures and events. It is timed right after each round's sweep (the
+faster of two timings), and the last line is the median over rounds of the sweep's rate
+over its round's ceiling: the machine's load, which changes over a run, bears on both. (Batching several
 states per loop step does not lower that cost on XLA:CPU: 32 states per step took
 1.7x longer per state than one, its sin, cos and atan2 being scalar libm calls.)
 
@@ -106,11 +109,54 @@ def main(argv=None) -> int:
         f"{len(sweep.runs)} runs x {args.steps} steps, chunks of {args.chunk}, {args.workers} worker threads; "
         f"first chunk with compilation {time.perf_counter() - started:.1f} s"
     )
-    times = []
+    # The ceiling: what one lane-step must cost at least, whatever the batching. Each of
+    # the target's steps needs an RK4 step and, with torques at every sample, one solve of
+    # (17)-(20); both are timed on one trajectory, in the natively compiled loops that the
+    # single-run pipeline uses (one state per loop step: XLA:CPU's code batched over states
+    # was slower per state, its sin/cos/atan2 run as scalar libm calls), the torques over
+    # n_rk4 states as benchmarks/torques.py times them. They are timed in every round, right
+    # after its sweep, so that a change of the machine's load bears on both alike.
+    from scpm.dynamics.analysis import inverse_dynamics_batch
+    from scpm.sc.integrator import integrate
+
+    mech, path, law, q0 = setup()
+    n_rk4 = 100 * args.steps
+
+    def rk4_run():
+        return jax.block_until_ready(
+            integrate(
+                mech,
+                path,
+                law,
+                q0,
+                jax.numpy.asarray(0.01),
+                n_steps=n_rk4,
+                correction_iterations=1,
+                stop_at_stationary=False,
+            )
+        )
+
+    qs = rk4_run()[0]  # on the device: the compiled loop alone, no transfer
+    params = mech.dynamic_parameters(output_mass=1.0, elbow_masses=[0.01, 0.01])  # the paper's masses
+
+    def torques():
+        return jax.block_until_ready(inverse_dynamics_batch(mech, params, path, law, qs))
+
+    if not args.no_dynamics:
+        torques()
+
+    def ceiling() -> tuple[float, float, float]:
+        """(steps/s on 2 cores, s per RK4 step, s per torque solve), each the faster of two timings."""
+        rk4 = min(_timed(rk4_run) for _ in range(2)) / n_rk4
+        tau = 0.0 if args.no_dynamics else min(_timed(torques) for _ in range(2)) / len(qs)
+        return 2.0 / (rk4 + tau), rk4, tau
+
+    times, ceilings = [], []
     for _ in range(args.rounds):
         started = time.perf_counter()
         rows = [r for _, chunk in compute_chunks(sweep, range(sweep.n_chunks), workers=args.workers) for r in chunk]
         times.append(time.perf_counter() - started)
+        ceilings.append(ceiling())
     elapsed = statistics.median(times)
     steps = sum(r["n_samples"] - 1 for r in rows if r["status"] != "error")
     rate = steps / elapsed
@@ -149,55 +195,24 @@ def main(argv=None) -> int:
     sim, ev = statistics.median(stages["simulate"]), statistics.median(stages["events"])
     print(f"one chunk, one thread: simulate {sim:.2f} s ({chunk_steps / sim:.3g} steps/s), events+verdicts {ev:.2f} s")
 
-    mech, path, law, q0 = setup()
     with tempfile.TemporaryDirectory() as tmp:
         cref = CReference(tmp)
         c_times = [cref.run(mech, path, law, q0, args.steps * 100)[0] for _ in range(5)]
     c_rate = args.steps * 100 / statistics.median(c_times)
     print(f"C reference, one trajectory (RK4 + projection only): {c_rate:.3g} steps/s; sweep / C = {rate / c_rate:.2f}")
-
-    # The ceiling: what one lane-step must cost at least, whatever the batching. Each of
-    # the target's steps needs an RK4 step and, with torques at every sample, one solve of
-    # (17)-(20); both are timed here on one trajectory, in the natively compiled loops
-    # that the single-run pipeline uses (one state per loop step: XLA:CPU's code batched
-    # over states was slower per state, its sin/cos/atan2 run as scalar libm calls).
-    from scpm.dynamics.analysis import inverse_dynamics_batch
-    from scpm.sc.integrator import integrate
-
-    n_rk4 = 100 * args.steps
-
-    def run():
-        return jax.block_until_ready(
-            integrate(
-                mech,
-                path,
-                law,
-                q0,
-                jax.numpy.asarray(0.01),
-                n_steps=n_rk4,
-                correction_iterations=1,
-                stop_at_stationary=False,
-            )
-        )
-
-    run()
-    rk4 = statistics.median(_timed(run) for _ in range(5)) / n_rk4
-    qs = run()[0][:1024]  # on the device: the compiled loop alone, no transfer
-    params = mech.dynamic_parameters(output_mass=1.0, elbow_masses=[0.01, 0.01])  # the paper's masses
-
-    def torques():
-        return jax.block_until_ready(inverse_dynamics_batch(mech, params, path, law, qs))
-
-    if args.no_dynamics:
-        tau, what = 0.0, f"RK4 step {rk4 * 1e6:.3f} us"
-    else:
-        torques()
-        tau = statistics.median(_timed(torques) for _ in range(15)) / len(qs)
-        what = f"RK4 step {rk4 * 1e6:.3f} us + torques {tau * 1e6:.3f} us per state"
-    ceiling = 2.0 / (rk4 + tau)
-    print(f"ceiling on 2 cores ({what}, perfect scaling, no measures, no events): {ceiling:.3g} steps/s")
-    ratio = rate / ceiling
-    print(f"end to end / ceiling = {ratio:.2f} (target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})")
+    ceiling_rate = statistics.median(c[0] for c in ceilings)
+    rk4, tau = statistics.median(c[1] for c in ceilings), statistics.median(c[2] for c in ceilings)
+    what = f"RK4 step {rk4 * 1e6:.3f} us" + ("" if args.no_dynamics else f" + torques {tau * 1e6:.3f} us per state")
+    print(
+        f"ceiling on 2 cores ({what}, perfect scaling, no measures, no events; timed after each sweep): "
+        f"median {ceiling_rate:.3g} steps/s"
+    )
+    ratios = [steps / t / c[0] for t, c in zip(times, ceilings)]
+    ratio = statistics.median(ratios)
+    print(
+        f"end to end / ceiling, per round: median {ratio:.2f} (from {min(ratios):.2f} to {max(ratios):.2f}; "
+        f"target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})"
+    )
     return 0
 
 
