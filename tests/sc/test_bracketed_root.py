@@ -178,3 +178,36 @@ def test_padding_rows_of_a_chunk_make_no_pass():
     np.testing.assert_allclose(np.asarray(root[:2]), 0.5, atol=TOL)
     assert np.all(np.isnan(np.asarray(root[2:]))) and np.all(np.asarray(passes[2:]) == 0)
     assert np.all(np.asarray(passes[:2]) >= 3)
+
+
+@pytest.mark.parametrize("fun", SMOOTH)
+@pytest.mark.parametrize("derivative", [False, True], ids=["zero", "zero-of-rate"])
+def test_ends_given_stand_for_the_two_end_passes(fun, derivative, rng):
+    # a caller that knows the ends (values and rates, here exact) and that they bracket a sign
+    # change: the same roots, two passes fewer; NaN ends: the two passes as before
+    roots = _sign_changes(fun, derivative)
+    lo, hi = _brackets(rng, roots)
+    flags = np.full(len(lo), derivative)
+    root, _, passes = _solver(fun)(lo, hi, flags)
+    found = np.isfinite(root)
+    lo, hi, root, passes, flags = lo[found], hi[found], root[found], passes[found], flags[found]
+
+    def ends(t):  # the function's value and rate, also for the zero of its rate
+        return jax.vmap(lambda x: jax.jvp(fun, (x,), (jnp.ones_like(x),)))(t)
+
+    (va, ra), (vb, rb) = ends(jnp.asarray(lo)), ends(jnp.asarray(hi))
+    known = jnp.stack([va, ra, vb, rb], axis=1)
+    known = known.at[::5].set(jnp.nan)  # every fifth: not given
+
+    def evaluate(t):
+        value, rate = jax.jvp(fun, (t,), (jnp.ones_like(t),))
+        return {}, value, rate
+
+    solve = jax.jit(jax.vmap(lambda lo, hi, d, e: bracketed_root(evaluate, lo, hi, d, jnp.bool_(True), jnp.asarray(TOL), ends=e)))
+    given_root, _, given_passes = (np.asarray(v) for v in solve(jnp.asarray(lo), jnp.asarray(hi), jnp.asarray(flags), known))
+    assert np.max(np.abs(given_root - root)) <= TOL
+    skipped = np.zeros(len(lo), bool)
+    skipped[::5] = True
+    np.testing.assert_array_equal(given_passes[skipped], passes[skipped])
+    assert np.median(passes[~skipped] - given_passes[~skipped]) == 2
+    assert np.all(given_passes[~skipped] >= 1)

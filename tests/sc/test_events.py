@@ -174,8 +174,8 @@ def test_a_crossing_of_the_samples_is_kept_where_the_dense_outputs_ends_share_a_
         def describe(self, runs, times):
             return result.sol.describe(times)
 
-        def roots_and_values(self, runs, lo, hi, which, derivative):
-            found, values = result.sol.roots_and_values(lo, hi, which, derivative)
+        def roots_and_values(self, runs, lo, hi, which, derivative, ends=None):
+            found, values = result.sol.roots_and_values(lo, hi, which, derivative, ends)
             return np.where(derivative, found, np.nan), values
 
     located = locate_events(RoundedEnds(), result.t[None], measures, np.array([len(result.t)]), np.array([False]), EventOptions())
@@ -254,7 +254,7 @@ class _Placed:
     def __init__(self, offset, step):
         self.offset, self.step = offset, step
 
-    def roots_and_values(self, runs, lo, hi, which, derivative):
+    def roots_and_values(self, runs, lo, hi, which, derivative, ends=None):
         k = np.rint(np.asarray(lo) / self.step).astype(int)
         found = np.where(which < 2, lo + self.offset[runs, k, np.minimum(which, 1)], np.nan)
         return found, np.full((len(lo), 3), np.nan)

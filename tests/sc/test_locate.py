@@ -127,3 +127,33 @@ def test_batches_locate_as_single_runs():
     sharp[sharp] = _well_conditioned(dense, single[sharp], which[sharp], derivative[sharp])
     np.testing.assert_allclose(found[sharp], single[sharp], atol=TOL, rtol=0)
     np.testing.assert_array_equal(passes[sharp], single_passes[sharp])
+
+
+def test_ends_from_the_samples_give_the_same_roots_in_fewer_passes(trajectory):
+    # a sweep's crossing brackets take their ends from the samples (values, and the rates of the
+    # quintic through six samples about them) instead of two passes of the dense output: the
+    # roots are the same, to 1e-12 s where the sign change is sharp
+    name, step, result = trajectory
+    dense = result.sol
+    values = dense.describe(result.t)["values"]
+    lo, hi, which, derivative = _sample_brackets(result.t, values)
+    k = np.rint((lo - result.t[0]) / step).astype(int)
+    keep = ~derivative & (k >= 2) & (k + 3 < len(result.t))
+    lo, hi, which, k = lo[keep], hi[keep], which[keep], k[keep]
+    assert len(lo) >= 1, "the measures must change sign along the run"
+    ends = np.empty((len(lo), 4))
+    for i in range(len(lo)):
+        u = np.arange(-2, 4)
+        cubic = np.polynomial.Polynomial.fit(u, values[k[i] + u, which[i]], 5).convert()
+        rate = cubic.deriv()
+        ends[i] = [values[k[i], which[i]], rate(0.0) / step, values[k[i] + 1, which[i]], rate(1.0) / step]
+    derivative = np.zeros(len(lo), bool)
+    found, passes = dense.roots_and_passes(lo, hi, which, derivative)
+    given, given_passes = dense.roots_and_passes(lo, hi, which, derivative, ends)
+    sharp = np.isfinite(found)
+    sharp[sharp] = _well_conditioned(dense, found[sharp], which[sharp], derivative[sharp])
+    assert np.count_nonzero(sharp) >= 0.8 * len(lo)
+    np.testing.assert_allclose(given[sharp], found[sharp], atol=TOL, rtol=0)
+    np.testing.assert_allclose(given, found, atol=1e-5, rtol=0)
+    # two passes fewer: a sharp crossing then takes one or two
+    assert np.all(given_passes <= passes - 1) and np.median(given_passes[sharp]) <= 1.5

@@ -103,13 +103,14 @@ def _describe_one(mech, path, law, window, first, last, t0, step, time, correcti
 
 
 def locate_one(
-    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, skip, correction_iterations
+    mech, path, law, window, first, last, t0, step, lo, hi, which, derivative, locate, time_tol, ends, skip, correction_iterations
 ):
     """:func:`bracketed_root` of measure ``which`` (or its rate) on the dense output (``locate``),
     or the dense output's description at lo (not ``locate``).
 
     ``window``, ``first``, ``last``, ``t0`` and ``step`` are the samples of the query's
-    trajectory as for :func:`_state_at`; lo, hi and ``time_tol`` in s. Returns the root
+    trajectory as for :func:`_state_at`; lo, hi and ``time_tol`` in s; ``ends`` (4,) the
+    measure's value and rate at lo and hi where known (:func:`bracketed_root`), else NaN. Returns the root
     [s] (NaN where none is bracketed; lo when describing), the :func:`_describe_one` dict
     at lo (zeros when locating), the passes (one when describing), and the measures (3,)
     at the root of a rate (``derivative``), by one more evaluation (NaN for the root of a
@@ -126,7 +127,7 @@ def locate_one(
     describe = partial(_describe_one, *samples, correction_iterations=correction_iterations)
     blank = jax.tree_util.tree_map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(describe, lo))
     at_lo = jax.lax.cond(~locate & ~skip, lambda: describe(lo), lambda: blank)
-    root, _, passes = bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip | ~locate)
+    root, _, passes = bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip | ~locate, ends)
     at_root = jax.lax.cond(
         locate & derivative & jnp.isfinite(root),
         lambda: measures(root)[0],
@@ -151,6 +152,7 @@ def _locate(
     hi,
     which,
     derivative,
+    ends,
     locate,
     time_tol,
     row,
@@ -158,7 +160,7 @@ def _locate(
     batching,
 ):
     def one(query, skip):
-        window, first, lo, hi, which, derivative = query
+        window, first, lo, hi, which, derivative, ends = query
         return locate_one(
             mech,
             path,
@@ -174,11 +176,12 @@ def _locate(
             derivative,
             locate,
             time_tol,
+            ends,
             skip,
             correction_iterations,
         )
 
-    return over_queries(one, (window, first, lo, hi, which, derivative), row, batching)
+    return over_queries(one, (window, first, lo, hi, which, derivative, ends), row, batching)
 
 
 QUERIES = 64
@@ -186,13 +189,28 @@ QUERIES = 64
 
 
 def _queries(
-    model, windows, first, scalars, lo, hi, which, derivative, locate, time_tol, iterations, batching, *, precompile=False
+    model,
+    windows,
+    first,
+    scalars,
+    lo,
+    hi,
+    which,
+    derivative,
+    locate,
+    time_tol,
+    iterations,
+    batching,
+    *,
+    ends=None,
+    precompile=False,
 ):
-    """``_locate`` over the queries (leading axis of windows, first, lo, hi, which and
-    derivative) in chunks of :data:`QUERIES`; scalars = (last, t0, step). With
-    ``precompile``, start compiling its program instead (on the first query's shapes)."""
+    """``_locate`` over the queries (leading axis of windows, first, lo, hi, which,
+    derivative and ``ends``, NaN where not given) in chunks of :data:`QUERIES`; scalars =
+    (last, t0, step). With ``precompile``, start compiling its program instead (on the first
+    query's shapes)."""
 
-    def run(window, first, lo, hi, which, derivative, row):
+    def run(window, first, lo, hi, which, derivative, ends, row):
         program = _locate.precompile if precompile else _locate
         return program(
             *model,
@@ -203,6 +221,7 @@ def _queries(
             hi,
             which,
             derivative,
+            ends,
             np.asarray(locate),
             np.asarray(time_tol),
             row,
@@ -212,7 +231,8 @@ def _queries(
 
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
-    columns = (windows, np.asarray(first), lo, hi, which, derivative, np.arange(len(lo)))
+    ends = np.full((len(lo), 4), np.nan) if ends is None else np.asarray(ends, dtype=float)
+    columns = (windows, np.asarray(first), lo, hi, which, derivative, ends, np.arange(len(lo)))
     if precompile:
         return run(*(np.repeat(c[:1], QUERIES, axis=0) for c in columns))
     return in_chunks(run, *columns, sizes=(QUERIES,))
@@ -286,7 +306,7 @@ class DenseOutput:
         q = self.describe(np.atleast_1d(times))["q"]
         return q[0] if times.ndim == 0 else q
 
-    def _run(self, lo, hi, which, derivative, locate: bool, *, precompile: bool = False):
+    def _run(self, lo, hi, which, derivative, locate: bool, *, ends=None, precompile: bool = False):
         first = window_starts(lo, self.t0, self.step, len(self.samples))
         windows = self.samples[first[:, None] + np.arange(WINDOW)]
         return _queries(
@@ -302,6 +322,7 @@ class DenseOutput:
             self.time_tol,
             self.correction_iterations,
             self.batching,
+            ends=ends,
             precompile=precompile,
         )
 
@@ -328,23 +349,28 @@ class DenseOutput:
         """
         return self.roots_and_passes(lo, hi, which, derivative)[0]
 
-    def roots_and_passes(self, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`roots`, and the evaluations of the dense output each root took (int, same shape)."""
-        found, passes, _ = self._roots(lo, hi, which, derivative)
+    def roots_and_passes(self, lo, hi, which, derivative, ends=None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`roots`, and the evaluations of the dense output each root took (int, same
+        shape); ``ends`` as for :meth:`roots_and_values`."""
+        found, passes, _ = self._roots(lo, hi, which, derivative, ends)
         return found, passes
 
-    def roots_and_values(self, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]:
+    def roots_and_values(self, lo, hi, which, derivative, ends=None) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`roots`, and the event measures [dk_measure, ik_measure, joint_share] at
         each root of a rate (``derivative``), shape (len(lo), 3); NaN in the rows of a
-        value's root and where there is no root."""
-        found, _, values = self._roots(lo, hi, which, derivative)
+        value's root and where there is no root.
+
+        ``ends`` (len(lo), 4), optional: where a row is finite, the measure's value and rate
+        at lo and hi, known to bracket a sign change, which stand for the root's first two
+        passes (:func:`scpm.sc.roots.bracketed_root`)."""
+        found, _, values = self._roots(lo, hi, which, derivative, ends)
         return found, values
 
-    def _roots(self, lo, hi, which, derivative):
+    def _roots(self, lo, hi, which, derivative, ends=None):
         lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
             return lo, np.zeros(0, int), np.zeros((0, 3))
         if np.any(hi - lo > 2.0 * self.step * (1.0 + 1e-9)):
             raise ValueError("roots: brackets [lo, hi] must be at most two sample steps wide")
-        found, _, passes, values = self._run(lo, hi, which, derivative, True)
+        found, _, passes, values = self._run(lo, hi, which, derivative, True, ends=ends)
         return found, passes, values

@@ -9,7 +9,9 @@ fourth-order zero of det D_x f at the five-bar's coincident elbows) of
 plus the approach to a stationary point (n(q) -> 0). Candidates are screened on the
 samples, then located on the dense output (:func:`scpm.sc.roots.bracketed_root`: the
 sign change of the cubic Hermite interpolant between the bracket's ends, polished by
-safeguarded Newton steps on the flow), compiled for all candidates at once.
+safeguarded Newton steps on the flow), compiled for all candidates at once. A crossing
+clear of zero at both samples of its bracket takes its ends' values and rates from the
+samples (the rates of the quintic through six of them), not from two passes of the flow.
 A crossing is the root of the (normalised) determinant; a touching is the root of its
 time derivative, kept only where the determinant reaches zero there.
 
@@ -187,7 +189,7 @@ class RunsDenseOutput(Protocol):
 
     def describe(self, runs: np.ndarray, times: np.ndarray) -> dict[str, np.ndarray]: ...
 
-    def roots_and_values(self, runs: np.ndarray, lo, hi, which, derivative) -> tuple[np.ndarray, np.ndarray]: ...
+    def roots_and_values(self, runs: np.ndarray, lo, hi, which, derivative, ends=None) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -389,6 +391,35 @@ def _classify(described: dict[str, np.ndarray], sources: np.ndarray, options: Ev
     return np.select([c for c, _ in choices], [EVENT_KINDS.index(k) for _, k in choices], EVENT_KINDS.index(EventKind.DK_MASKED))
 
 
+SAMPLE_ENDS = 1e-9
+"""|measure| at both samples of a crossing's bracket above which the root finder takes the
+bracket's ends from the samples, not from two passes of the dense output: far above the
+rounding by which the dense output's measure at a sample time differs from the sample's
+(its state is the sample projected once more), so that the signs are the same."""
+
+
+_RATE_AT_K = np.array([3.0, -30.0, -20.0, 60.0, -15.0, 2.0]) / 60.0
+_RATE_AT_K1 = np.array([-2.0, 15.0, -60.0, 20.0, 30.0, -3.0]) / 60.0
+"""Weights of samples k - 2 .. k + 3 for the rate at sample k and at k + 1 (times the step):
+those of the quintic through them, exact to fifth degree."""
+
+
+def _ends_from_samples(measures, t, runs, ks, which, touching, last) -> np.ndarray:
+    """(M, 4): the value and rate of each candidate's measure at the ends t_k, t_k+1 of its
+    bracket, the rates those of the quintic through its samples k - 2 .. k + 3 (so the first
+    estimate of the root is about as good as from the flow's own rates); NaN rows for
+    touchings, brackets within two samples of a run's ends, and ends below SAMPLE_ENDS."""
+    ends = np.full((len(runs), 4), np.nan)
+    take = np.nonzero(~touching & (ks >= 2) & (ks + 3 <= last[runs]))[0]
+    r, k, w = runs[take], ks[take], which[take]
+    near = np.stack([measures[r, k + d, w] for d in range(-2, 4)], axis=1)  # samples k - 2 .. k + 3
+    h = t[r, 1] - t[r, 0]
+    a, b = near[:, 2], near[:, 3]
+    safe = (np.abs(a) >= SAMPLE_ENDS) & (np.abs(b) >= SAMPLE_ENDS) & (np.sign(a) != np.sign(b))
+    ends[take[safe]] = np.stack([a, near @ _RATE_AT_K / h, b, near @ _RATE_AT_K1 / h], axis=1)[safe]
+    return ends
+
+
 DUAL_SCREEN = 0.25
 """joint_share at the samples about a touching of det D_x f below which :func:`locate_events`
 looks for a dual self-motion there first (it vanishes quadratically in time at one: at the
@@ -453,7 +484,8 @@ def locate_events(
         dual[first[still]] = True
         times[first[still]] = near[still]
     rest = np.nonzero(~dual)[0]
-    times[rest], at = dense.roots_and_values(runs[rest], lo[rest], hi[rest], which[rest], touching[rest])
+    ends = _ends_from_samples(measures, t, runs[rest], ks[rest], which[rest], touching[rest], last)
+    times[rest], at = dense.roots_and_values(runs[rest], lo[rest], hi[rest], which[rest], touching[rest], ends)
     reached[rest] = np.abs(at[np.arange(rest.size), which[rest]])
     # A crossing candidate is a sign change of the samples' measure (or a sample at zero). Where the
     # dense output's values at the two ends share one sign all the same, both are round-off (at a
@@ -515,8 +547,8 @@ class _OneRun:
     def describe(self, runs, times):
         return self.dense.describe(times)
 
-    def roots_and_values(self, runs, lo, hi, which, derivative):
-        return self.dense.roots_and_values(lo, hi, which, derivative)
+    def roots_and_values(self, runs, lo, hi, which, derivative, ends=None):
+        return self.dense.roots_and_values(lo, hi, which, derivative, ends)
 
 
 def find_events(

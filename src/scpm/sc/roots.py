@@ -53,7 +53,7 @@ def hermite_root(va, ra, vb, rb, width, derivative):
     return u
 
 
-def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
+def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False, ends=None):
     """The sign change in [lo, hi] of a function or of its rate (``derivative``), from its
     values and rates at single times; and what ``evaluate`` gives at lo.
 
@@ -76,11 +76,19 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
     bisection alone would need (not reached in the tests); the root is then the step's
     end, which is in the bracket. With ``skip`` it makes no pass (a root of NaN).
 
+    ``ends``, where given, stands for the two end passes: the caller knows a sign change
+    is bracketed and has the function's values and rates at lo and hi from elsewhere
+    (interpolated on samples, say), as [value at lo, rate at lo, value at hi, rate at hi];
+    the first pass is then at the interpolant's estimate, and the ends' signs are those
+    of its values (of its rates, for a rate), which must be those of the function there.
+
     Parameters
     ----------
     lo, hi, time_tol : Array, shape ()
         The bracket and the tolerance [s].
     derivative, locate, skip : Array of bool, shape ()
+    ends : Array, shape (4,), optional
+        Values and rates at lo and hi; NaN (or None) where not given.
 
     Returns
     -------
@@ -97,17 +105,20 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
     cap = 2 + 3 * bisections.astype(int)
     blank = jax.tree_util.tree_map(jnp.zeros_like, jax.eval_shape(evaluate, lo)[0])
     zero = jnp.zeros_like(lo)
+    known = jnp.zeros(4, lo.dtype) if ends is None else jnp.nan_to_num(jnp.asarray(ends, lo.dtype))
+    given = jnp.zeros((), bool) if ends is None else jnp.all(jnp.isfinite(jnp.asarray(ends)))
+    skipped = jnp.where(given, 2, 0)  # the end passes that ``ends`` stands for
     state = {
-        "k": jnp.zeros((), int),  # passes made
-        "time": lo,  # where the next pass evaluates
+        "k": skipped,  # passes made
+        "time": jnp.where(given, _estimate(known, lo, hi, width, safe_width, derivative), lo),  # where the next pass evaluates
         "done": jnp.asarray(skip),
         "root": jnp.where(skip, jnp.nan, lo),
         "a": lo,  # the bracket, and the target (value or rate) at its ends
         "b": hi,
-        "ta": zero,
-        "ends": jnp.zeros(4, lo.dtype),  # value and rate at lo, then at hi
-        "x_prev": lo,  # the point of the pass before, its target
-        "t_prev": zero,
+        "ta": jnp.where(given, jnp.where(derivative, known[1], known[0]), zero),
+        "ends": known,  # value and rate at lo, then at hi
+        "x_prev": jnp.where(given, hi, lo),  # the point of the pass before, its target
+        "t_prev": jnp.where(given, jnp.where(derivative, known[3], known[2]), zero),
         "dx": width,  # the sizes of the last step and the one before [s]
         "dx_old": width,
         "newton": jnp.zeros((), bool),  # whether the last step was a Newton step, its slope [1/s^2]
@@ -128,9 +139,7 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
 
         # pass 1: is a sign change bracketed; the first estimate, on the interpolant
         bracketed = jnp.sign(s["ta"]) * jnp.sign(target) <= 0
-        u = hermite_root(ends[0], ends[1], ends[2], ends[3], safe_width, derivative)
-        estimate = lo + u * width
-        estimate = jnp.where((estimate > lo) & (estimate < hi), estimate, 0.5 * (lo + hi))
+        estimate = _estimate(ends, lo, hi, width, safe_width, derivative)
 
         # passes 2, ...: a safeguarded Newton step from x
         same = jnp.sign(target) == jnp.sign(s["ta"])
@@ -196,7 +205,14 @@ def bracketed_root(evaluate, lo, hi, derivative, locate, time_tol, skip=False):
         }
 
     out = jax.lax.while_loop(lambda s: ~s["done"], body, state)
-    return out["root"], out["at_lo"], out["k"]
+    return out["root"], out["at_lo"], out["k"] - skipped
+
+
+def _estimate(ends, lo, hi, width, safe_width, derivative):
+    """The first estimate of the root in (lo, hi): the sign change of the interpolant of ``ends``
+    (:func:`hermite_root`), or the bracket's middle where that is not inside it."""
+    estimate = lo + hermite_root(ends[0], ends[1], ends[2], ends[3], safe_width, derivative) * width
+    return jnp.where((estimate > lo) & (estimate < hi), estimate, 0.5 * (lo + hi))
 
 
 def over_queries(one, queries, row, batching: str = "map"):

@@ -157,12 +157,13 @@ def simulate_chunk(mech, path, law, params, q0, step, *, n_steps, correction_ite
 # -- dense output over candidates of many runs --------------------------------------------
 @cached_jit(static_argnames=("correction_iterations", "batching"))
 def _locate_many(
-    models, q, n_valid, step, runs, lo, hi, which, derivative, locate, time_tol, row, *, correction_iterations, batching
+    models, q, n_valid, step, runs, lo, hi, which, derivative, ends, locate, time_tol, row, *, correction_iterations, batching
 ):
     """``scpm.sc.dense.locate_one`` over queries of many runs: ``models`` (mech, path, law
     with leaves (B, ...)), the samples ``q`` (B, N+1, n+1), ``n_valid`` and ``step`` (B,) of a
-    chunk's runs; ``runs`` (the query's run), lo, hi, which, derivative and row (M,), locate
-    and time_tol scalars. Each query's model and window of samples are gathered here."""
+    chunk's runs; ``runs`` (the query's run), lo, hi, which, derivative and row (M,), ends
+    (M, 4), locate and time_tol scalars. Each query's model and window of samples are
+    gathered here."""
     rows = q.shape[1]
     step = step[runs]
     first = jnp.minimum(window_starts(lo, 0.0, step, jnp.minimum(n_valid[runs], rows), jnp), rows - WINDOW)
@@ -184,6 +185,7 @@ def _locate_many(
         derivative,
         jnp.full(count, locate),
         jnp.full(count, time_tol),
+        ends,
     )
     return over_queries(
         lambda query, skip: locate_one(*query, skip, correction_iterations=correction_iterations), queries, row, batching
@@ -209,14 +211,15 @@ class _Dense:
         self.time_tol = float(time_tol)
         self.batching = default_batching() if batching is None else batching
 
-    def _run(self, runs, lo, hi, which, derivative, locate: bool):
+    def _run(self, runs, lo, hi, which, derivative, locate: bool, ends=None):
         columns = [np.asarray(a) for a in (runs, lo, hi, which, derivative)]
+        columns.append(np.full((len(columns[0]), 4), np.nan) if ends is None else np.asarray(ends, dtype=float))
         columns.append(np.arange(len(columns[0])))
         if not len(columns[0]):
             return np.zeros(0), None, np.zeros(0, int), np.zeros((0, 3))
         return in_chunks(partial(self._run_block, locate=locate), *columns, sizes=(BLOCK,))
 
-    def _run_block(self, runs, lo, hi, which, derivative, row, *, locate: bool):
+    def _run_block(self, runs, lo, hi, which, derivative, ends, row, *, locate: bool):
         return _locate_many(
             self.models,
             self.q,
@@ -227,6 +230,7 @@ class _Dense:
             hi,
             which.astype(int),
             derivative.astype(bool),
+            ends,
             locate,
             self.time_tol,
             row,
@@ -249,16 +253,17 @@ class _Dense:
         found, passes, _ = self._roots(runs, lo, hi, which, derivative)
         return found, passes
 
-    def roots_and_values(self, runs, lo, hi, which, derivative):
+    def roots_and_values(self, runs, lo, hi, which, derivative, ends=None):
         """As ``DenseOutput.roots_and_values``: the roots, and the measures (M, 3) at the roots of rates."""
-        found, _, values = self._roots(runs, lo, hi, which, derivative)
+        found, _, values = self._roots(runs, lo, hi, which, derivative, ends)
         return found, values
 
-    def _roots(self, runs, lo, hi, which, derivative):
+    def _roots(self, runs, lo, hi, which, derivative, ends=None):
         runs, lo, hi = np.asarray(runs), np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
         if lo.size == 0:
             return lo, np.zeros(0, int), np.zeros((0, 3))
-        found, _, passes, values = self._run(runs, lo, hi, np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool), True)
+        which, derivative = np.asarray(which, dtype=int), np.asarray(derivative, dtype=bool)
+        found, _, passes, values = self._run(runs, lo, hi, which, derivative, True, ends)
         return found, passes, values
 
 
