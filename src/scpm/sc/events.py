@@ -519,10 +519,10 @@ def locate_events(
     sources = np.asarray([EVENT_SOURCES.index(m) for m in _MEASURES])[which]
     contacts = np.where(touching, _TOUCHING, _CROSSING)
     runs, times, sources, contacts = _merge(runs, times, sources, contacts, max(1e3 * options.time_tol, 1e-9))
-    ends = np.nonzero(stationary)[0]
-    runs, times = np.concatenate([runs, ends]), np.concatenate([times, t[ends, last[ends]]])
-    sources = np.concatenate([sources, np.full(ends.size, _STATIONARY)])
-    contacts = np.concatenate([contacts, np.full(ends.size, _APPROACH)])
+    stopped = np.nonzero(stationary)[0]
+    runs, times = np.concatenate([runs, stopped]), np.concatenate([times, t[stopped, last[stopped]]])
+    sources = np.concatenate([sources, np.full(stopped.size, _STATIONARY)])
+    contacts = np.concatenate([contacts, np.full(stopped.size, _APPROACH)])
     order = np.lexsort((times, runs))  # stable: at one time, the zero before the end's approach
     runs, times, sources, contacts = runs[order], times[order], sources[order], contacts[order]
     if not runs.size:
