@@ -103,3 +103,17 @@ def test_unreadable_sweep_file(cli, tmp_path, content):
 
 def test_missing_sweep_file(cli, tmp_path):
     assert_refused(cli("sweep", tmp_path / "none.toml", "--out", tmp_path / "out"), str(tmp_path / "none.toml"))
+
+
+def test_runs_with_values_of_the_wrong_type_are_error_rows_and_the_figure_is_drawn(cli, tmp_path):
+    # a run's value that is no number (or out of range) fails that run only: its row says why,
+    # the others run, and the summary figure plots the runs that have numbers
+    sweep = tmp_path / "sweep.toml"
+    sweep.write_text(sweep_text(parameters='[[parameter]]\nkey = "motion.b"\nvalues = [1.0, "fast", 0.0, -1.0]\n'))
+    out = tmp_path / "out"
+    outcome = cli("sweep", sweep, "--out", out, "--no-progress")
+    assert outcome.code == 0, outcome.err
+    assert (out / "summary.png").stat().st_size > 0
+    rows = (out / "summary.csv").read_text().splitlines()[1:]
+    assert [row.split(",")[2] for row in rows] == ["completed", "error", "error", "completed"]
+    assert "motion.b: expected a number, got 'fast'" in rows[1]

@@ -11,7 +11,18 @@ from scpm.plotting.figures import KIND_COLORS, save_figure
 
 
 def _numbers(rows, column) -> np.ndarray:
-    return np.array([float(r[column]) if r.get(column) not in ("", None) else np.nan for r in rows])
+    """The column as floats; NaN where a row has none, or a value that is no number (a bad
+    parameter value of a run, which its row reports as an error)."""
+    return np.array([_number(r.get(column)) for r in rows])
+
+
+def _number(value) -> float:
+    if value in ("", None):
+        return np.nan
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return np.nan
 
 
 def sweep_figure(sweep, rows: list[dict], file: str | FilePath) -> FilePath:
