@@ -219,7 +219,7 @@ class LocatedEvents:
     @property
     def is_dk(self) -> np.ndarray:
         """Whether det D_x f vanishes at each event (:attr:`EventSource.is_dk`), bool (M,)."""
-        return (self.source == _DK) | (self.source == _DK_IK)
+        return _of_sources(self.source, EventSource.DK, EventSource.DK_IK)
 
 
 EVENT_KINDS = tuple(EventKind)
@@ -228,10 +228,13 @@ EVENT_SOURCES = tuple(EventSource)
 """The sources in the order of the codes of :attr:`LocatedEvents.source`."""
 CONTACTS = tuple(Contact)
 """The contacts in the order of the codes of :attr:`LocatedEvents.contact`."""
-_DK, _IK, _DK_IK, _STATIONARY = (
-    EVENT_SOURCES.index(s) for s in (EventSource.DK, EventSource.IK, EventSource.DK_IK, EventSource.STATIONARY)
-)
+_IK, _DK_IK, _STATIONARY = (EVENT_SOURCES.index(s) for s in (EventSource.IK, EventSource.DK_IK, EventSource.STATIONARY))
 _CROSSING, _TOUCHING, _APPROACH = (CONTACTS.index(c) for c in (Contact.CROSSING, Contact.TOUCHING, Contact.APPROACH))
+
+
+def _of_sources(codes: np.ndarray, *sources: EventSource) -> np.ndarray:
+    """Whether each source code (into :data:`EVENT_SOURCES`) is one of ``sources``."""
+    return np.isin(codes, [EVENT_SOURCES.index(s) for s in sources])
 
 
 _MEASURES = (EventSource.DK, EventSource.IK)  # measure index 0 and 1 of the dense output
@@ -376,8 +379,8 @@ def _classify(described: dict[str, np.ndarray], sources: np.ndarray, options: Ev
     """Paper section 2.2 and Proposition 2, on the normalised null vector at each event; codes
     into :data:`EVENT_KINDS`."""
     nu, values = described["normalized"], described["values"]
-    dk = (sources == _DK) | (sources == _DK_IK)
-    ik = (sources == _IK) | (sources == _DK_IK)
+    dk = _of_sources(sources, EventSource.DK, EventSource.DK_IK)
+    ik = _of_sources(sources, EventSource.IK, EventSource.DK_IK)
     zero = np.abs(nu) <= options.zero_tol
     dk_singular = (np.abs(values[:, 0]) <= options.singular_tol) | dk
     ik_singular = (np.abs(values[:, 1]) <= options.singular_tol) | ik

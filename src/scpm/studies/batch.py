@@ -50,13 +50,14 @@ from scpm.dynamics.singular_limit import (
 )
 from scpm.mechanisms.base import trig_once
 from scpm.sc.dense import WINDOW, event_measures, locate_one, window_starts
-from scpm.sc.events import EventKind, EventOptions, LocatedEvents, candidate_bits, candidates_from_bits, locate_events
+from scpm.sc.events import EVENT_KINDS, EventOptions, LocatedEvents, candidate_bits, candidates_from_bits, locate_events
 from scpm.sc.integrator import Status, integrate_sampled
 from scpm.sc.nullspace import closure, output_jacobian
 from scpm.sc.roots import over_queries
 from scpm.studies.maps import determinant, gram_eigenvalues
 
-KINDS = [kind.value for kind in EventKind]
+KINDS = [kind.value for kind in EVENT_KINDS]
+"""Event kinds, in the order of the codes of ``LocatedEvents.kind``."""
 
 
 @dataclasses.dataclass(frozen=True)
